@@ -19,7 +19,6 @@ function) is subtracted before dividing by the number of lookups.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -32,8 +31,7 @@ from mh370nlp.fastweather import fast_casadi_function
 from mh370nlp.weather import open_weather
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("MH370NLP_SHARED", ROOT.parent / "shared"))
-GDAS = SHARED / "data" / "weather" / "gdas1_20140307T18_20140308T03.nc"
+GDAS = ROOT / "data" / "weather" / "gdas1_20140307T18_20140308T03.nc"
 
 N_LOOKUP = 80  # lookups in scenario A, and in one interval (20 RK4 steps x 4 stages)
 

@@ -25,6 +25,7 @@ from mh370nlp.weather import open_weather
 
 ROOT = Path(__file__).resolve().parents[1]
 
+
 # NLP starts: one per FL of the refined box (FL is a fixed parameter of each solve), at TTT 12 min, TK 188 deg,
 # M 0.84.  (--start-mach 0.85 / --start-ttt 11 shows a slower start: 26 IPOPT iterations instead of 8.)
 def bench_box(ttt: float, tk: float, mach: float) -> dict:

@@ -1,8 +1,7 @@
-"""Shared test fixtures: where ../shared/data is."""
+"""Shared test fixtures: the project's own data (``data/``) and a few real results."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -10,27 +9,22 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def shared_dir() -> Path:
-    env = os.environ.get("MH370NLP_SHARED")
-    return Path(env) if env else ROOT.parent / "shared"
-
-
-SHARED = shared_dir()
-RAW = SHARED / "data" / "raw"
-WEATHER_NC = SHARED / "data" / "weather" / "gdas1_20140307T18_20140308T03.nc"
+DATA = ROOT / "data"
+RAW = DATA / "raw"
+WEATHER_NC = DATA / "weather" / "gdas1_20140307T18_20140308T03.nc"
 
 
 @pytest.fixture(scope="session")
 def raw_dir() -> Path:
     if not RAW.is_dir():
-        pytest.fail(f"shared data not found at {RAW}; set MH370NLP_SHARED")
+        pytest.fail(f"reference data not found at {RAW}")
     return RAW
 
 
 @pytest.fixture(scope="session")
 def weather_nc() -> Path:
     if not WEATHER_NC.is_file():
-        pytest.fail(f"weather grid not found at {WEATHER_NC}; set MH370NLP_SHARED")
+        pytest.fail(f"weather grid not found at {WEATHER_NC}")
     return WEATHER_NC
 
 

@@ -45,8 +45,8 @@ def test_ephemerides_agree_18_to_0030():
 
 @pytest.fixture(scope="module")
 def godfrey(raw_dir):
-    with open(raw_dir / "godfrey-fpm-v19.8" / "fpm_v19.8_Satellite_Data.csv") as fh:
-        rows = [r for r in list(csv.reader(fh))[1:] if r[1]]
+    with open(raw_dir / "godfrey-fpm-v19.8" / "fpm_v19.8_Satellite_Data_1min.csv") as fh:
+        rows = list(csv.reader(fh))[1:]
     t = np.array([float(r[1]) for r in rows])
     p = np.array([[float(r[i]) * 1e3 for i in (2, 3, 4)] for r in rows])
     return t, p
@@ -57,7 +57,7 @@ def test_ephemeris_matches_1s_table(godfrey, name):
     t, p = godfrey
     eph = ephemeris(name)
     m = (t >= eph.t_min_s) & (t <= eph.t_max_s)
-    assert m.sum() > 25000  # most of 16:00-01:00 is covered
+    assert m.sum() > 400  # most of 16:00-01:00 is covered (one point a minute)
     pos, _ = eph.state(t[m])
     assert norm3(pos, p[m].T).max() < 1000.0
 

@@ -1,14 +1,13 @@
 """Tests of the handshake table (mh370nlp/data/handshakes.csv) and of mh370nlp.observations.
 
 The typed-in table is checked value by value against the SU log CSVs and Ashton et al. 2015 Table 6 in
-``../shared/data/raw`` (or ``$MH370NLP_SHARED/data/raw``).
+``data/raw`` (the project's copy of the public sources, each with its PROVENANCE note).
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
-import os
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,8 @@ from mh370nlp.observations import (
 )
 from mh370nlp.timebase import format_utc, parse_utc
 
+from .conftest import RAW
+
 ARC_TIMES_UTC = (
     "2014-03-07T19:41:02.906Z",
     "2014-03-07T20:41:04.904Z",
@@ -39,13 +40,10 @@ ARC_BTOS_US = (11500, 11740, 12780, 14540, 18040, 18400)
 # --- helpers
 
 
-def _shared_raw() -> Path:
-    base = os.environ.get("MH370NLP_SHARED")
-    shared = Path(base) if base else Path(__file__).resolve().parents[1].parent / "shared"
-    raw = shared / "data" / "raw"
-    if not raw.is_dir():
-        pytest.fail(f"shared data not found at {raw} (set MH370NLP_SHARED)")
-    return raw
+def _raw() -> Path:
+    if not RAW.is_dir():
+        pytest.fail(f"reference data not found at {RAW}")
+    return RAW
 
 
 def _read_csv(path: Path) -> list[dict[str, str]]:
@@ -65,17 +63,17 @@ def table() -> HandshakeTable:
 
 @pytest.fixture(scope="module")
 def su_log() -> list[dict[str, str]]:
-    return _read_csv(_shared_raw() / "inmarsat-su-log-2014" / "su_log_2014.csv")
+    return _read_csv(_raw() / "inmarsat-su-log-2014" / "su_log_2014.csv")
 
 
 @pytest.fixture(scope="module")
 def r_log() -> list[dict[str, str]]:
-    return _read_csv(_shared_raw() / "inmarsat-su-log-2014" / "r_channel_rx_2014.csv")
+    return _read_csv(_raw() / "inmarsat-su-log-2014" / "r_channel_rx_2014.csv")
 
 
 @pytest.fixture(scope="module")
 def table6() -> list[dict[str, str]]:
-    return _read_csv(_shared_raw() / "ashton-2015-jnav" / "table6_refined_measurements.csv")
+    return _read_csv(_raw() / "ashton-2015-jnav" / "table6_refined_measurements.csv")
 
 
 def _data_lines(path: Path) -> list[str]:

@@ -56,7 +56,7 @@ def tiny_toml(folder, ttt_hi=13.5, ttt_step=1.0, tk_step=2.0):
     """The same problem as a file (for the command line)."""
     text = PLETER.read_text().split("# mh370nlp sweep:")[0]
     text = text.replace('constraint = "soft"', 'constraint = "off"')
-    text = text.replace('path = "../../shared/data/weather/gdas1_20140307T18_20140308T03.nc"', f'path = "{WEATHER_NC}"')
+    text = text.replace('path = "../data/weather/gdas1_20140307T18_20140308T03.nc"', f'path = "{WEATHER_NC}"')
     path = folder / "tiny.toml"
     path.write_text(text + TINY_TOML_SWEEP.format(ttt_hi=ttt_hi, ttt_step=ttt_step, tk_step=tk_step))
     return path

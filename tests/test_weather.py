@@ -7,7 +7,6 @@ CasADi's own ``ca.interpolant(..., "bspline")`` on a small sub-grid.
 from __future__ import annotations
 
 import hashlib
-import os
 import sys
 import warnings
 from pathlib import Path
@@ -22,11 +21,10 @@ from mh370nlp.errors import DataFileError, WeatherDomainError
 from mh370nlp.timebase import datetime64_to_seconds
 from mh370nlp.weather import WeatherDomainWarning, WeatherGrid, open_weather
 
-SHARED = Path(os.environ.get("MH370NLP_SHARED", Path(__file__).resolve().parents[1].parent / "shared"))
-GDAS = SHARED / "data" / "weather" / "gdas1_20140307T18_20140308T03.nc"
+from .conftest import WEATHER_NC as GDAS
 
 if not GDAS.exists():  # a missing data set is a failure, not a skip: CI must see it
-    raise RuntimeError(f"shipped weather file not found at {GDAS}; set MH370NLP_SHARED")
+    raise RuntimeError(f"shipped weather file not found at {GDAS}")
 
 
 @pytest.fixture(scope="module")
