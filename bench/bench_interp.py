@@ -1,4 +1,4 @@
-"""Benchmark: the baseline weather interpolant against :func:`mh370nlp.fastweather.fast_casadi_function`.
+"""Benchmark: the baseline weather interpolant against :func:`mh370nlp.weather.fast.fast_casadi_function`.
 
 Run:  /work/venv/bin/python bench/bench_interp.py [--quick]
 
@@ -26,9 +26,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from mh370nlp.dynamics import FlightModel
-from mh370nlp.fastweather import fast_casadi_function
-from mh370nlp.weather import open_weather
+from mh370nlp.models.dynamics import FlightModel
+from mh370nlp.weather.fast import fast_casadi_function
+from mh370nlp.weather.grid import open_weather
 
 ROOT = Path(__file__).resolve().parents[1]
 GDAS = ROOT / "data" / "weather" / "gdas1_20140307T18_20140308T03.nc"
@@ -72,7 +72,7 @@ def scenario_a(fn: ca.Function) -> dict[str, ca.Function]:
 
 
 def scenario_b(fn: ca.Function, n_map: int) -> dict[str, ca.Function]:
-    from mh370nlp.transcription import rk4
+    from mh370nlp.nlp.transcription import rk4
 
     model = FlightModel(t_radar_s=66120.0)
     weather = _Lookup(fn)

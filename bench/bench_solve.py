@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mh370nlp.fit import Solver
-from mh370nlp.problem import load_problem
+from mh370nlp.inputs.problem import load_problem
+from mh370nlp.nlp.solver import Solver
 
 ROOT = Path(__file__).resolve().parents[1]
 

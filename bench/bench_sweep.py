@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mh370nlp.gridsearch import grid_search
-from mh370nlp.problem import Axis, load_problem
-from mh370nlp.sweep import run_sweep
-from mh370nlp.weather import open_weather
+from mh370nlp.inputs.problem import Axis, load_problem
+from mh370nlp.search.grid import grid_search
+from mh370nlp.search.sweep import run_sweep
+from mh370nlp.weather.grid import open_weather
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -88,7 +88,7 @@ def main():
     # family holds an optimum of the sweep when the local optimum of the family's basin -- IPOPT started from the
     # family's best grid point, at its FL -- is one of the sweep's optima (same cluster tolerances).  These check
     # solves are not part of the timed sweep.
-    from mh370nlp.fit import Solver
+    from mh370nlp.nlp.solver import Solver
 
     checker = Solver(problem, weather, fl_fixed=float(fams[0]["best"]["fl"]) if fams else 390.0)
     tol = problem.sweep.cluster_tol

@@ -31,7 +31,7 @@ def weather_nc() -> Path:
 @pytest.fixture(scope="session")
 def grid(weather_nc):
     """The shipped GDAS1 grid, opened once for the session (policy: raise)."""
-    from mh370nlp.weather import open_weather
+    from mh370nlp.weather.grid import open_weather
 
     return open_weather(weather_nc)
 
@@ -41,7 +41,7 @@ def problem():
     """problems/pleter2016.toml with the fuel constraint off (the paper's validation setting)."""
     from dataclasses import replace
 
-    from mh370nlp.problem import load_problem
+    from mh370nlp.inputs.problem import load_problem
 
     return replace(load_problem(ROOT / "problems" / "pleter2016.toml"), fuel_constraint="off")
 
@@ -70,7 +70,7 @@ def solution_doc(problem, grid):
     """A real solution document: pleter2016, FL 390, fuel off, from TTT 13 / TK 187 / M 0.835."""
     import json
 
-    from mh370nlp.fit import Solver
+    from mh370nlp.nlp.solver import Solver
 
     sol = Solver(problem, grid, fl_fixed=390.0).solve({"ttt_min": 13.0, "tk_deg": 187.0, "speed": 0.835, "fl": 390.0})
     assert sol.success

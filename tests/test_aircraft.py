@@ -6,9 +6,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mh370nlp import aircraft
-from mh370nlp import atmosphere as atm
-from mh370nlp.constants import G0_M_S2
+from mh370nlp.core.constants import G0_M_S2
+from mh370nlp.models import aircraft
+from mh370nlp.models import atmosphere as atm
 
 
 def cruise(fl, mass_kg, mach):

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mh370nlp import atmosphere as atm
+from mh370nlp.models import atmosphere as atm
 
 
 @pytest.mark.parametrize(

@@ -6,8 +6,8 @@ from dataclasses import replace
 
 import pytest
 
-from mh370nlp import bfo, bto
-from mh370nlp.fit import Solver
+from mh370nlp.models import bfo, bto
+from mh370nlp.nlp.solver import Solver
 
 from .conftest import write_handshakes
 
@@ -28,9 +28,9 @@ def test_every_solution_has_bfo_at_every_bfo_handshake(problem, grid):
     # after t7 the glide's sink rate enters the prediction (vertical speed where the model has it)
     g = next(h for h in sol.handshakes if h.name == "0019b")
     assert g.phase == "glide" and g.vertical_speed_ft_min < -500
-    from mh370nlp.constants import KT_M_S
-    from mh370nlp.geodesy import velocity_enu
-    from mh370nlp.timebase import parse_utc
+    from mh370nlp.core.constants import KT_M_S
+    from mh370nlp.core.timebase import parse_utc
+    from mh370nlp.models.geodesy import velocity_enu
 
     ve, vn, _ = velocity_enu(g.gs_kt * KT_M_S, g.track_deg)
     level = bfo.bfo_hz(parse_utc(g.time_utc), g.lat_deg, g.lon_deg, g.alt_ft * 0.3048, ve, vn, 0.0)

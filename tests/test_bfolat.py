@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mh370nlp import bfo, bto, geodesy
-from mh370nlp.bfolat import (
+from mh370nlp.bfolat.method import (
     OS_TAS_ECEF_M,
     TAS2015_BUDGET_KM2_S,
     BfoLatitudeError,
@@ -24,8 +23,9 @@ from mh370nlp.bfolat import (
     tas_doppler_hz,
     validate,
 )
-from mh370nlp.constants import KT_M_S
-from mh370nlp.satellite import ephemeris
+from mh370nlp.core.constants import KT_M_S
+from mh370nlp.models import bfo, bto, geodesy
+from mh370nlp.models.satellite import ephemeris
 
 H_M = 10668.0
 
@@ -279,13 +279,13 @@ def test_api_rejects_bad_input(kwargs):
 
 def _cli_main():
     """The real ``mh370nlp`` entry once ``bfo-latitude`` is registered in cli.py, else the standalone one."""
-    from mh370nlp import cli
+    from mh370nlp.cli import main as cli
 
     parser = cli.build_parser()
     sub = next(a for a in parser._actions if getattr(a, "choices", None) and "arcs" in a.choices)
     if "bfo-latitude" in sub.choices:
         return cli.main
-    from mh370nlp.cli_bfolat import main
+    from mh370nlp.cli.bfolat import main
 
     return main
 

@@ -8,9 +8,9 @@ import sys
 
 import pytest
 
-from mh370nlp import bto
-from mh370nlp.cli import main
-from mh370nlp.observations import load_handshakes
+from mh370nlp.cli.main import main
+from mh370nlp.inputs.handshakes import load_handshakes
+from mh370nlp.models import bto
 
 from .conftest import ROOT, WEATHER_NC
 
@@ -105,7 +105,7 @@ def test_solve_example_writes_valid_json(tmp_path):
     assert r.returncode == 0, r.stderr
     for needle in ("epsilon", "TTT", "end point E", "fuel error", "arc7"):
         assert needle in r.stdout
-    from mh370nlp.solution import load_solution
+    from mh370nlp.results.solution import load_solution
 
     doc = load_solution(out)
     assert doc["schema_version"] == "1.0" and doc["parameters"]["fl"] == 400.0

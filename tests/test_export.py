@@ -12,8 +12,8 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from mh370nlp import export as ex
-from mh370nlp.errors import Mh370Error
+from mh370nlp.core.errors import Mh370Error
+from mh370nlp.export import formats as ex
 
 K = "{http://www.opengis.net/kml/2.2}"
 
@@ -29,7 +29,7 @@ def solution_file(solution_doc, tmp_path):
 def sweep_dir(solution_doc, tmp_path):
     """A sweep folder of two solutions (the real one and a copy with a larger epsilon), written with the keys
     ``sweep.build_summary`` writes and checked against the summary schema, and its real endpoints.geojson."""
-    from mh370nlp import sweep, tables
+    from mh370nlp.search import sweep, tables
 
     other = json.loads(json.dumps(solution_doc))
     other["epsilon_km"] = solution_doc["epsilon_km"] + 1.0
@@ -74,7 +74,7 @@ def sweep_dir(solution_doc, tmp_path):
 
 @pytest.fixture(scope="module")
 def bfolat_file(tmp_path_factory):
-    from mh370nlp.bfolat import bfo_latitude
+    from mh370nlp.bfolat.method import bfo_latitude
 
     p = tmp_path_factory.mktemp("bfolat") / "bfolat.json"
     bfo_latitude((0.0, 0.4), dt_s=120.0).write(p)
@@ -342,7 +342,7 @@ def test_bad_inputs_raise_one_line_errors(solution_doc, solution_file, tmp_path)
 
 
 def _main(argv):
-    from mh370nlp.cli_export import add_export_parser
+    from mh370nlp.cli.export import add_export_parser
 
     p = argparse.ArgumentParser(prog="mh370nlp")
     add_export_parser(p.add_subparsers(dest="command", required=True))

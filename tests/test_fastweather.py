@@ -13,8 +13,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mh370nlp.fastweather import coefficient_table, fast_casadi_function
-from mh370nlp.weather import WeatherGrid, open_weather
+from mh370nlp.weather.fast import coefficient_table, fast_casadi_function
+from mh370nlp.weather.grid import WeatherGrid, open_weather
 
 VALUE_TOL = 1e-10
 JAC_TOL = 1e-8

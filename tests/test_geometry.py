@@ -8,11 +8,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mh370nlp import bfo, bto, geodesy
-from mh370nlp.constants import BTO_BIAS_US
-from mh370nlp.errors import EphemerisRangeError
-from mh370nlp.satellite import ephemeris
-from mh370nlp.timebase import parse_utc
+from mh370nlp.core.constants import BTO_BIAS_US
+from mh370nlp.core.errors import EphemerisRangeError
+from mh370nlp.core.timebase import parse_utc
+from mh370nlp.models import bfo, bto, geodesy
+from mh370nlp.models.satellite import ephemeris
 
 
 def read_csv(path):

@@ -1,4 +1,4 @@
-"""The complete-search baseline (mh370nlp.gridsearch) against the NLP's own forward model.
+"""The complete-search baseline (mh370nlp.search.grid) against the NLP's own forward model.
 
 (a) the separable weather lookup against WeatherGrid.uvt; (b) grid epsilon against the NLP's simulation and
 against the Solution built from a grid point; (c) the vectorised integration against a loop over single
@@ -13,10 +13,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mh370nlp import bto
-from mh370nlp.atmosphere import fl_to_m, isa_pressure_hpa_from_fl
-from mh370nlp.fit import Solver
-from mh370nlp.gridsearch import (
+from mh370nlp.inputs.problem import Axis
+from mh370nlp.models import bto
+from mh370nlp.models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl
+from mh370nlp.nlp.solver import Solver
+from mh370nlp.results.solution import validate
+from mh370nlp.search.grid import (
     AXIS_NAMES,
     GridEvaluator,
     GridResult,
@@ -24,8 +26,6 @@ from mh370nlp.gridsearch import (
     evaluate_points,
     grid_search,
 )
-from mh370nlp.problem import Axis
-from mh370nlp.solution import validate
 
 # (TTT min, TK deg, Mach, FL): the southern optimum; three turning mid-way between two shooting nodes
 # (198 s apart); one that runs south of 40 S, out of the weather grid, before t7 (clamped winds)

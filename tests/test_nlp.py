@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mh370nlp import bto, geodesy
-from mh370nlp.fit import Solver
-from mh370nlp.solution import validate
+from mh370nlp.models import bto, geodesy
+from mh370nlp.nlp.solver import Solver
+from mh370nlp.results.solution import validate
 
 from .conftest import write_handshakes
 

@@ -1,4 +1,4 @@
-"""Tests of the handshake table (mh370nlp/data/handshakes.csv) and of mh370nlp.observations.
+"""Tests of the handshake table (mh370nlp/data/handshakes.csv) and of mh370nlp.inputs.handshakes.
 
 The typed-in table is checked value by value against the SU log CSVs and Ashton et al. 2015 Table 6 in
 ``data/raw`` (the project's copy of the public sources, each with its PROVENANCE note).
@@ -13,16 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mh370nlp.constants import BTO_R600_OFFSET_US
-from mh370nlp.errors import DataFileError, Mh370Error
-from mh370nlp.observations import (
+from mh370nlp.core.constants import BTO_R600_OFFSET_US
+from mh370nlp.core.errors import DataFileError, Mh370Error
+from mh370nlp.core.timebase import format_utc, parse_utc
+from mh370nlp.inputs.handshakes import (
     Handshake,
     HandshakeTable,
     SelectionError,
     default_handshakes_path,
     load_handshakes,
 )
-from mh370nlp.timebase import format_utc, parse_utc
 
 from .conftest import RAW
 

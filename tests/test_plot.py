@@ -1,4 +1,4 @@
-"""``mh370nlp.plot``: figures of a solution, a sweep folder and a BFO-latitude file, offline, to PNG/SVG/PDF."""
+"""``mh370nlp.plot.figures``: figures of a solution, a sweep folder and a BFO-latitude file, offline, to PNG/SVG/PDF."""
 
 from __future__ import annotations
 
@@ -11,10 +11,11 @@ import pytest
 from matplotlib.collections import PathCollection, PolyCollection
 from matplotlib.patches import Polygon
 
-from mh370nlp import plot, tables
-from mh370nlp.bfolat import bfo_latitude
-from mh370nlp.cli_plot import add_plot_parser
-from mh370nlp.errors import Mh370Error
+from mh370nlp.bfolat.method import bfo_latitude
+from mh370nlp.cli.plot import add_plot_parser
+from mh370nlp.core.errors import Mh370Error
+from mh370nlp.plot import figures as plot
+from mh370nlp.search import tables
 
 
 @pytest.fixture(autouse=True)

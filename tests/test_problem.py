@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from mh370nlp.errors import ProblemFileError
-from mh370nlp.problem import load_problem
+from mh370nlp.core.errors import ProblemFileError
+from mh370nlp.inputs.problem import load_problem
 
 from .conftest import ROOT
 

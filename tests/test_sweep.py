@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -15,9 +14,9 @@ from dataclasses import replace
 
 import pytest
 
-from mh370nlp import sweep, tables
-from mh370nlp.errors import Mh370Error
-from mh370nlp.problem import Axis, load_problem
+from mh370nlp.core.errors import Mh370Error
+from mh370nlp.inputs.problem import Axis, load_problem
+from mh370nlp.search import sweep, tables
 
 from .conftest import ROOT, WEATHER_NC
 
@@ -114,7 +113,7 @@ def test_tiny_sweep_summary_is_valid(tiny_run):
     import jsonschema
 
     jsonschema.Draft202012Validator.check_schema(sweep.summary_schema())
-    from mh370nlp.solution import validate
+    from mh370nlp.results.solution import validate
 
     assert doc["kind"] == "mh370nlp.sweep" and doc["method"] == "nlp" and doc["schema_version"] == "1.0"
     c = doc["counts"]
@@ -216,8 +215,8 @@ def check_geojson(gj, n_points):
 @pytest.mark.slow
 def test_geojson_encloses_spread_end_points(tiny_run):
     """Many end points on both sides of the 7th arc, over 8 deg of latitude: all inside the polygon."""
-    from mh370nlp import bto, geodesy
-    from mh370nlp.constants import T7_S
+    from mh370nlp.core.constants import T7_S
+    from mh370nlp.models import bto, geodesy
 
     base = tiny_run.solutions[0]
     docs = []
@@ -337,28 +336,12 @@ def test_timeout_marks_the_start_and_keeps_the_rest(tmp_path, monkeypatch):
 
 # ------------------------------------------------------------------------------- command line
 def _main(argv):
-    """``mh370nlp.cli.main`` with the sweep subcommand (registered here if cli.py does not yet)."""
-    from mh370nlp import cli
-    from mh370nlp.cli_sweep import add_sweep_parser
+    from mh370nlp.cli.main import main
 
-    parser = cli.build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    if "sweep" not in sub.choices:
-        add_sweep_parser(sub)
-    orig = cli.build_parser
-    cli.build_parser = lambda: parser
-    try:
-        return cli.main(argv)
-    finally:
-        cli.build_parser = orig
+    return main(argv)
 
 
-_SUBPROCESS = (
-    "import sys, argparse; from mh370nlp import cli; from mh370nlp.cli_sweep import add_sweep_parser\n"
-    "p = cli.build_parser(); sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))\n"
-    "'sweep' in sub.choices or add_sweep_parser(sub); cli.build_parser = lambda: p\n"
-    "sys.exit(cli.main(sys.argv[1:]))\n"
-)
+_SUBPROCESS = "import sys; from mh370nlp.cli.main import main; sys.exit(main(sys.argv[1:]))"
 
 
 @pytest.mark.slow
@@ -374,7 +357,7 @@ def test_cli_report_and_errors(tiny_run, tmp_path, capsys, monkeypatch):
     assert _main(["sweep", str(toml), "-o", str(out), "--box", "nope"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("mh370nlp: error:") and "nope" in err[0]
-    monkeypatch.setitem(sys.modules, "mh370nlp.gridsearch", None)  # not available: a clear one-line error
+    monkeypatch.setitem(sys.modules, "mh370nlp.search.grid", None)  # not available: a clear one-line error
     assert _main(["sweep", str(toml), "-o", str(tmp_path / "g"), "--method", "grid"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "grid method" in err[0]
@@ -383,7 +366,7 @@ def test_cli_report_and_errors(tiny_run, tmp_path, capsys, monkeypatch):
 @pytest.mark.slow
 def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
     """--method grid: a stand-in gridsearch module returning the sweep's solutions gives the same tables."""
-    from mh370nlp.solution import HandshakeFit, Solution
+    from mh370nlp.results.solution import HandshakeFit, Solution
 
     def to_solution(doc):
         d = {k: v for k, v in doc.items() if k not in ("schema_version", "kind")}
@@ -404,7 +387,7 @@ def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
         seen["box"] = box
         return GridResult()
 
-    monkeypatch.setitem(sys.modules, "mh370nlp.gridsearch", types.SimpleNamespace(grid_search=grid_search))
+    monkeypatch.setitem(sys.modules, "mh370nlp.search.grid", types.SimpleNamespace(grid_search=grid_search))
     res = sweep.run_grid(tiny_problem(), tmp_path / "grid", weather=WEATHER_NC, threshold_km=25.0)
     assert seen == {"box": "refined", "threshold_km": 25.0}
     doc = json.loads((tmp_path / "grid" / "summary.json").read_text())
@@ -453,7 +436,7 @@ def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_grid_method_with_the_real_grid_search(tmp_path):
-    pytest.importorskip("mh370nlp.gridsearch")
+    pytest.importorskip("mh370nlp.search.grid")
     box = {"ttt_min": Axis(13.0, 13.5, 0.5), "tk_deg": Axis(187.0, 188.0, 1.0), "mach": Axis(0.83, 0.84, 0.01),
            "fl": Axis(390.0, 390.0, 10.0)}  # fmt: skip
     problem = replace(tiny_problem(), search={"tiny": box})

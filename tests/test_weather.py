@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from mh370nlp.atmosphere import isa_pressure_hpa_from_fl
-from mh370nlp.errors import DataFileError, WeatherDomainError
-from mh370nlp.timebase import datetime64_to_seconds
-from mh370nlp.weather import WeatherDomainWarning, WeatherGrid, open_weather
+from mh370nlp.core.errors import DataFileError, WeatherDomainError
+from mh370nlp.core.timebase import datetime64_to_seconds
+from mh370nlp.models.atmosphere import isa_pressure_hpa_from_fl
+from mh370nlp.weather.grid import WeatherDomainWarning, WeatherGrid, open_weather
 
 from .conftest import WEATHER_NC as GDAS
 

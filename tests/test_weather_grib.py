@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from mh370nlp.errors import DataFileError
-from mh370nlp.weather import WeatherGrid, open_weather
+from mh370nlp.core.errors import DataFileError
+from mh370nlp.weather.grid import WeatherGrid, open_weather
 
 from .conftest import WEATHER_NC
 

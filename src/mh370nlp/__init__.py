@@ -13,12 +13,12 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from .errors import Mh370Error, SolveError  # noqa: E402
-from .fit import Solver, solve  # noqa: E402
-from .observations import load_handshakes  # noqa: E402
-from .problem import load_problem  # noqa: E402
-from .solution import Solution  # noqa: E402
-from .weather import open_weather  # noqa: E402
+from .core.errors import Mh370Error, SolveError  # noqa: E402
+from .inputs.handshakes import load_handshakes  # noqa: E402
+from .inputs.problem import load_problem  # noqa: E402
+from .nlp.solver import Solver, solve  # noqa: E402
+from .results.solution import Solution  # noqa: E402
+from .weather.grid import open_weather  # noqa: E402
 
 __all__ = [
     "Mh370Error",

@@ -1,0 +1,33 @@
+"""``mh370nlp plot``: draw a solution, a sweep folder or a BFO-latitude file to PNG/SVG/PDF (offline)."""
+
+from __future__ import annotations
+
+
+def cmd_plot(args) -> int:
+    from ..plot.figures import plot_file, save
+
+    fig = plot_file(args.input, coast=args.coast, title=args.title)
+    path = save(fig, args.output)
+    if not args.quiet:
+        print(f"wrote {path}")
+    return 0
+
+
+def add_plot_parser(sub) -> None:
+    s = sub.add_parser(
+        "plot",
+        help="draw a solution JSON, a sweep folder or a BFO-latitude JSON (map and residuals)",
+        description="Draw a map (coastlines, BTO arcs, radar fix, trajectories, handshakes, end points coloured "
+        "by epsilon, the 7th-arc end-point polygon) and the residual plots, or for a BFO-latitude file lat(t) "
+        "with its error band.  The format follows the extension of -o: .png, .svg or .pdf.",
+    )
+    s.add_argument("input", help="solution JSON, sweep folder (summary.json, endpoints.geojson) or BFO-latitude JSON")
+    s.add_argument("-o", "--output", required=True, help="figure file: .png, .svg or .pdf")
+    s.add_argument("--coast", choices=("c", "l", "i"), default="l",
+                   help="coastline resolution (GSHHS crude/low/intermediate; default l)")  # fmt: skip
+    s.add_argument("--title", default=None, help="title of the map (default: from the input)")
+    s.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    s.set_defaults(func=cmd_plot)
+
+
+__all__ = ["add_plot_parser", "cmd_plot"]

@@ -1,0 +1,90 @@
+"""``mh370nlp solve``: fit one problem from one start, print the summary, write the solution JSON."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+
+from ..core.errors import Mh370Error, SolveError
+
+
+def apply_overrides(problem, args):
+    """Command-line switches over the problem file (FL free, fuel constraint, objective)."""
+    from ..inputs.problem import Bound
+
+    changes = {}
+    if getattr(args, "free", None):
+        bounds = dict(problem.bounds)
+        for name in args.free:
+            key = {"fl": "fl", "ttt": "ttt_min", "tk": "tk_deg", "mach": "speed", "tas": "speed"}.get(name, name)
+            b = bounds[key]
+            if key == "fl" and b.lower == b.upper:
+                raise Mh370Error("--free fl: the problem file gives no range for fl (parameters.fl lower/upper)")
+            bounds[key] = Bound(b.lower, b.upper, True, b.start)
+        changes["bounds"] = bounds
+    if getattr(args, "fuel", None):
+        changes["fuel_constraint"] = args.fuel
+    if getattr(args, "objective", None):
+        changes["objective"] = args.objective
+    return replace(problem, **changes) if changes else problem
+
+
+def cmd_solve(args) -> int:
+    from ..inputs.problem import load_problem, resolve_weather_path
+    from ..nlp.solver import Solver, parse_start
+    from ..weather.grid import open_weather
+
+    problem = apply_overrides(load_problem(args.problem), args)
+    start = parse_start(args.start, problem)
+    wpath = resolve_weather_path(problem, args.weather)
+    grid = open_weather(wpath, method=problem.weather_method, out_of_domain=problem.weather_out_of_domain)
+    solver = Solver(problem, grid, fl_fixed=None if problem.bounds["fl"].free else start["fl"])
+    sol = solver.solve(start)
+    if not args.quiet:
+        print(sol)
+    if not sol.success:
+        raise SolveError(
+            f"IPOPT {sol.solver['status']} after {sol.solver['iterations']} iterations; no solution written"
+            + _hint(problem, sol)
+        )
+    if args.output:
+        path = sol.write(args.output)
+        if not args.quiet:
+            print(f"wrote {path}")
+    return 0
+
+
+def _hint(problem, sol) -> str:
+    if problem.fuel_constraint == "hard" and "Infeasible" in str(sol.solver["status"]):
+        return (
+            " (fuel exhaustion at t7 cannot be met within the parameter bounds at this FL: try --free fl, "
+            "--fuel soft, or --fuel off for the paper's fuel-error validation)"
+        )
+    return ""
+
+
+def add_solve_parser(sub) -> None:
+    s = sub.add_parser(
+        "solve",
+        help="fit a problem file from one start (IPOPT) and write the solution JSON",
+        description="Fit the flight hypothesis of a problem file to the satellite data from one start.",
+    )
+    s.add_argument("problem", help="problem file (TOML), e.g. problems/pleter2016.toml")
+    s.add_argument("--start", default=None, help="start values, e.g. ttt=10,tk=189,fl=400,mach=0.87")
+    s.add_argument("--weather", default=None, help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, "
+                   "then the problem's weather.path")  # fmt: skip
+    s.add_argument("-o", "--output", default=None, help="write the solution JSON here")
+    s.add_argument("--free", action="append", choices=("fl", "ttt", "tk", "mach", "tas"),
+                   help="make a parameter a decision variable (e.g. --free fl)")  # fmt: skip
+    s.add_argument("--fuel", choices=("hard", "soft", "off"), default=None, help="fuel exhaustion at t7")
+    s.add_argument(
+        "--objective",
+        choices=("arc-distance", "bto", "bto+bfo"),
+        default=None,
+        help="least-squares objective: arc distances (km), BTO/sigma, or BTO+BFO with the bias estimated",
+    )
+    s.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    s.set_defaults(func=cmd_solve)
+
+
+__all__ = ["add_solve_parser", "apply_overrides", "argparse"]

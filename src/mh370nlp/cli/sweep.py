@@ -1,0 +1,143 @@
+"""``mh370nlp sweep``: the multistart sweep (or the grid method), its report and its output folder."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+
+from ..core.errors import Mh370Error, SolveError
+
+EXIT_INTERRUPTED = 130
+
+
+def _resume_command(args) -> str:
+    parts = ["mh370nlp", "sweep", args.problem, "-o", args.output]
+    if args.jobs is not None:
+        parts += ["-j", str(args.jobs)]
+    if args.dask:
+        parts += ["--dask", args.dask]
+    if args.box:
+        parts += ["--box", *args.box]
+    if args.weather:
+        parts += ["--weather", args.weather]
+    if args.threshold_km is not None:
+        parts += ["--threshold-km", f"{args.threshold_km:g}"]
+    if args.fuel:
+        parts += ["--fuel", args.fuel]
+    if args.objective:
+        parts += ["--objective", args.objective]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def cmd_sweep(args) -> int:
+    from ..inputs.problem import load_problem
+    from ..search.sweep import SweepInterrupted, run_grid, run_sweep
+    from .solve import apply_overrides
+
+    if args.jobs is not None and args.jobs < 1:
+        raise Mh370Error(f"-j {args.jobs}: needs at least 1 worker")
+    if args.method == "grid" and args.dask:
+        raise Mh370Error("--dask is for --method nlp (the grid method runs here, -j N in N processes)")
+    problem = apply_overrides(load_problem(args.problem), args)
+    out = args.output
+    if args.method == "grid":
+        result = run_grid(
+            problem, out, weather=args.weather, boxes=args.box, threshold_km=args.threshold_km, jobs=args.jobs
+        )
+    else:
+        try:
+            result = run_sweep(
+                problem,
+                out,
+                weather=args.weather,
+                jobs=args.jobs,
+                dask=args.dask,
+                boxes=args.box,
+                threshold_km=args.threshold_km,
+                retry_failed=args.retry_failed,
+                quiet=args.quiet,
+            )
+        except SweepInterrupted as exc:
+            c = exc.result.counts
+            print(
+                f"mh370nlp: interrupted: {c['done']} of {c['starts']} starts done and kept in "
+                f"{exc.result.out_dir}; resume with:\n  {_resume_command(args)}",
+                file=sys.stderr,
+            )
+            return EXIT_INTERRUPTED
+    if not args.quiet:
+        c = result.counts
+        print(
+            f"{result.summary['problem']['name']}: method {result.summary['method']}, "
+            f"{result.ran} run now, {result.skipped} finished before"
+        )
+        print(result.report(top=10))
+        print(f"\nwrote {', '.join(p.name for p in result.paths)} in {result.out_dir}")
+        if c.get("failed"):
+            print(
+                f"{c['failed']} start(s) failed: see {result.out_dir / 'runs.jsonl'} (status, error); "
+                "--retry-failed re-runs them"
+            )
+    if result.counts["done"] and not result.counts.get("succeeded", result.counts["done"] - result.counts["failed"]):
+        raise SolveError(f"no start converged ({result.counts['done']} failed): see {result.out_dir / 'runs.jsonl'}")
+    return 0
+
+
+def add_sweep_parser(sub) -> None:
+    s = sub.add_parser(
+        "sweep",
+        help="solve from every start of the [sweep] boxes, group the optima, write summary and tables",
+        description="The multistart sweep: the NLP from every point of the start boxes of [sweep.starts] "
+        "(in worker processes or on a Dask cluster), the distinct optima, the consistent solutions "
+        "(epsilon <= threshold) and their end points on the 7th arc. Re-running into the same folder skips "
+        "finished starts. --method grid writes the same outputs from the grid method.",
+    )
+    s.add_argument("problem", help="problem file (TOML), e.g. problems/pleter2016.toml")
+    s.add_argument("-o", "--output", required=True, help="output folder (runs.jsonl, summary.json, tables)")
+    s.add_argument(
+        "-j",
+        "--jobs",
+        type=int,
+        default=None,
+        help="local worker processes (default: the number of CPUs; 1 runs in this process)",
+    )
+    s.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        default=None,
+        help="submit the starts to this dask.distributed scheduler (e.g. tcp://host:8786)",
+    )
+    s.add_argument(
+        "--box",
+        nargs="+",
+        action="extend",
+        metavar="NAME",
+        help="start boxes to run (default: sweep.boxes; with --method grid: the [search] boxes)",
+    )
+    s.add_argument(
+        "--weather",
+        default=None,
+        help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, then the problem's weather.path",
+    )
+    s.add_argument(
+        "--threshold-km",
+        type=float,
+        default=None,
+        help="epsilon of a consistent solution, km (default: sweep.threshold_km, 25)",
+    )
+    s.add_argument(
+        "--method",
+        choices=("nlp", "grid"),
+        default="nlp",
+        help="nlp: the multistart NLP sweep (default); grid: the grid method (mh370nlp.gridsearch)",
+    )
+    s.add_argument("--fuel", choices=("hard", "soft", "off"), default=None, help="fuel exhaustion at t7")
+    s.add_argument(
+        "--objective", choices=("arc-distance", "bto", "bto+bfo"), default=None, help="least-squares objective"
+    )
+    s.add_argument("--retry-failed", action="store_true", help="re-run the starts recorded as failed")
+    s.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
+    s.set_defaults(func=cmd_sweep)
+
+
+__all__ = ["add_sweep_parser", "cmd_sweep"]

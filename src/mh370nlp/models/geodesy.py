@@ -1,0 +1,161 @@
+"""WGS-84 geodesy in both backends.
+
+Angles at the API are degrees, lengths metres, velocities m/s.  Vectors are 3-tuples of components (see
+:mod:`mh370nlp.ops`).  The closed forms here (geodetic -> ECEF, Bowring's ECEF -> geodetic, local
+east-north-up frames, rhumb-line and great-circle rates) evaluate NumPy arrays and build CasADi graphs alike;
+:func:`ecef_to_geodetic` and :func:`geodesic_inverse` use pyproj and are numeric only (the reference).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pyproj
+
+from ..core import ops
+from ..core.constants import DEG, WGS84_A_M, WGS84_B_M, WGS84_E2, WGS84_EP2
+
+Vec3 = tuple
+
+
+# --------------------------------------------------------------------------------------------- radii
+def prime_vertical_radius_m(lat_deg):
+    """N(phi), the radius of curvature in the prime vertical (m)."""
+    s = ops.sin(lat_deg * DEG)
+    return WGS84_A_M / ops.sqrt(1.0 - WGS84_E2 * s * s)
+
+
+def meridian_radius_m(lat_deg):
+    """M(phi), the radius of curvature in the meridian (m)."""
+    s = ops.sin(lat_deg * DEG)
+    w2 = 1.0 - WGS84_E2 * s * s
+    return WGS84_A_M * (1.0 - WGS84_E2) / (w2 * ops.sqrt(w2))
+
+
+# ------------------------------------------------------------------------------ geodetic <-> ECEF
+def geodetic_to_ecef(lat_deg, lon_deg, h_m) -> Vec3:
+    """Geodetic latitude/longitude (deg) and ellipsoidal height (m) to ECEF (m). Closed form."""
+    lat, lon = lat_deg * DEG, lon_deg * DEG
+    n = prime_vertical_radius_m(lat_deg)
+    cl = ops.cos(lat)
+    return (
+        (n + h_m) * cl * ops.cos(lon),
+        (n + h_m) * cl * ops.sin(lon),
+        (n * (1.0 - WGS84_E2) + h_m) * ops.sin(lat),
+    )
+
+
+def ecef_to_geodetic_closed(x_m, y_m, z_m):
+    """ECEF (m) to (lat_deg, lon_deg, h_m) by Bowring's closed form (one step; sub-mm within +-50 km of the
+    surface).  Usable inside CasADi; :func:`ecef_to_geodetic` is the pyproj reference."""
+    p = ops.sqrt(x_m * x_m + y_m * y_m)
+    theta = ops.arctan2(z_m * WGS84_A_M, p * WGS84_B_M)
+    st, ct = ops.sin(theta), ops.cos(theta)
+    lat = ops.arctan2(z_m + WGS84_EP2 * WGS84_B_M * st**3, p - WGS84_E2 * WGS84_A_M * ct**3)
+    lon = ops.arctan2(y_m, x_m)
+    sl, cl = ops.sin(lat), ops.cos(lat)
+    n = WGS84_A_M / ops.sqrt(1.0 - WGS84_E2 * sl * sl)
+    # this form of h is exact for any latitude (no p/cos(lat) - N, which fails at the poles)
+    h = p * cl + z_m * sl - WGS84_A_M * WGS84_A_M / n
+    return lat / DEG, lon / DEG, h
+
+
+@cache
+def _transformer() -> pyproj.Transformer:
+    return pyproj.Transformer.from_crs("EPSG:4978", "EPSG:4979", always_xy=True)
+
+
+def ecef_to_geodetic(x_m, y_m, z_m):
+    """ECEF (m) to (lat_deg, lon_deg, h_m) with pyproj (numeric reference)."""
+    lon, lat, h = _transformer().transform(np.asarray(x_m, float), np.asarray(y_m, float), np.asarray(z_m, float))
+    return lat, lon, h
+
+
+def geodetic_to_ecef_pyproj(lat_deg, lon_deg, h_m) -> Vec3:
+    """Geodetic (deg, deg, m) to ECEF (m) with pyproj (numeric reference)."""
+    x, y, z = _transformer().transform(
+        np.asarray(lon_deg, float), np.asarray(lat_deg, float), np.asarray(h_m, float), direction="INVERSE"
+    )
+    return x, y, z
+
+
+# ------------------------------------------------------------------------------------ local frames
+def enu_basis(lat_deg, lon_deg) -> tuple[Vec3, Vec3, Vec3]:
+    """Unit vectors east, north, up (ECEF components) of the local geodetic frame."""
+    lat, lon = lat_deg * DEG, lon_deg * DEG
+    sl, cl, so, co = ops.sin(lat), ops.cos(lat), ops.sin(lon), ops.cos(lon)
+    east = (-so, co, 0.0 * sl)
+    north = (-sl * co, -sl * so, cl)
+    up = (cl * co, cl * so, sl)
+    return east, north, up
+
+
+def enu_to_ecef_vector(e, n, u, lat_deg, lon_deg) -> Vec3:
+    """A local east/north/up vector (any unit) expressed in ECEF components (same unit)."""
+    ee, nn, uu = enu_basis(lat_deg, lon_deg)
+    return tuple(e * ee[i] + n * nn[i] + u * uu[i] for i in range(3))
+
+
+def ecef_to_enu_vector(vec: Vec3, lat_deg, lon_deg):
+    """ECEF components of a vector to its local (east, north, up) components."""
+    ee, nn, uu = enu_basis(lat_deg, lon_deg)
+    return ops.dot(vec, ee), ops.dot(vec, nn), ops.dot(vec, uu)
+
+
+def velocity_enu(gs_m_s, track_deg, vs_m_s=0.0):
+    """East, north, up velocity (m/s) from ground speed (m/s), true track (deg) and vertical speed (m/s)."""
+    return gs_m_s * ops.sin(track_deg * DEG), gs_m_s * ops.cos(track_deg * DEG), vs_m_s
+
+
+# ------------------------------------------------------------------------------------- kinematics
+def rhumb_rates(lat_deg, h_m, ve_m_s, vn_m_s):
+    """Rates of geodetic latitude and longitude (deg/s) of a point moving with local east/north ground
+    velocity (m/s) at height ``h_m``.  Holding the track constant makes the path a rhumb line (loxodrome)."""
+    dlat = vn_m_s / (meridian_radius_m(lat_deg) + h_m) / DEG
+    dlon = ve_m_s / ((prime_vertical_radius_m(lat_deg) + h_m) * ops.cos(lat_deg * DEG)) / DEG
+    return dlat, dlon
+
+
+def great_circle_track_rate(lat_deg, h_m, gs_m_s, track_deg):
+    """Rate of change of true track (deg/s) that keeps a path on a geodesic (great circle, LNAV to a waypoint).
+
+    On the ellipsoid, to the first order in the flattening: dtrack/dt = GS sin(track) tan(lat) / (N + h).
+    """
+    return gs_m_s * ops.sin(track_deg * DEG) * ops.tan(lat_deg * DEG) / (prime_vertical_radius_m(lat_deg) + h_m) / DEG
+
+
+def rhumb_step(lat_deg, lon_deg, h_m, bearing_deg, dist_m):
+    """Point reached after ``dist_m`` (m, signed) along a rhumb line of constant bearing (deg).
+
+    Midpoint rule in latitude: second-order accurate, below 1 m error for 100 km away from the poles.
+    Both backends; used to walk from a point to a BTO arc."""
+    dn = dist_m * ops.cos(bearing_deg * DEG)
+    de = dist_m * ops.sin(bearing_deg * DEG)
+    lat_mid = lat_deg + 0.5 * dn / (meridian_radius_m(lat_deg) + h_m) / DEG
+    lat_new = lat_deg + dn / (meridian_radius_m(lat_mid) + h_m) / DEG
+    lat_mid = 0.5 * (lat_deg + lat_new)
+    lon_new = lon_deg + de / ((prime_vertical_radius_m(lat_mid) + h_m) * ops.cos(lat_mid * DEG)) / DEG
+    return lat_new, lon_new
+
+
+@cache
+def _geod() -> pyproj.Geod:
+    return pyproj.Geod(ellps="WGS84")
+
+
+def geodesic_inverse(lat1_deg, lon1_deg, lat2_deg, lon2_deg):
+    """Geodesic (forward azimuth deg, back azimuth deg, distance m) on WGS-84 with pyproj.  Numeric."""
+    az12, az21, dist = _geod().inv(lon1_deg, lat1_deg, lon2_deg, lat2_deg)
+    return az12, az21, dist
+
+
+def geodesic_direct(lat_deg, lon_deg, azimuth_deg, dist_m):
+    """Geodesic direct problem on WGS-84 with pyproj: (lat2_deg, lon2_deg, back azimuth deg).  Numeric."""
+    lon2, lat2, az21 = _geod().fwd(lon_deg, lat_deg, azimuth_deg, dist_m)
+    return lat2, lon2, az21
+
+
+def wrap_deg(angle_deg, lo: float = 0.0):
+    """Wrap an angle (deg) into [lo, lo + 360)."""
+    return np.mod(np.asarray(angle_deg) - lo, 360.0) + lo

@@ -1,0 +1,196 @@
+"""Results as data: the :class:`Solution` of one fit, its JSON form and its schema.
+
+The JSON Schema ships with the package (``mh370nlp/schemas/solution.schema.json``); every document carries
+``schema_version``.  Every number has its unit in its name.  Files are written atomically (a temporary file
+in the same folder, then ``os.replace``), so a crash never leaves half a file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..core.errors import SolveError
+
+SCHEMA_VERSION = "1.0"
+
+
+@dataclass(frozen=True)
+class HandshakeFit:
+    """The model at one handshake (used in the fit, or predicted)."""
+
+    name: str
+    time_utc: str
+    arc: int | None
+    used_in_fit: bool
+    lat_deg: float
+    lon_deg: float
+    alt_ft: float
+    gs_kt: float
+    tas_kt: float
+    mach: float
+    heading_deg: float
+    track_deg: float
+    vertical_speed_ft_min: float
+    fuel_kg: float
+    bto_obs_us: float | None
+    bto_pred_us: float
+    bto_residual_us: float | None
+    arc_distance_km: float | None
+    bfo_obs_hz: float | None
+    bfo_pred_hz: float
+    bfo_residual_hz: float | None
+    phase: str  # "cruise" | "glide"
+
+
+@dataclass(frozen=True)
+class Solution:
+    """One fitted trajectory.  ``to_json()`` gives the versioned document described by the shipped schema."""
+
+    problem: dict[str, Any]
+    weather: dict[str, Any]
+    start: dict[str, float]
+    parameters: dict[str, Any]
+    epsilon_km: float
+    epsilon_no_wind_km: float
+    objective: str
+    handshakes: list[HandshakeFit]
+    fuel: dict[str, Any]
+    end_point: dict[str, Any]
+    glide_locus: list[dict[str, float]]
+    trajectory: list[dict[str, float]]
+    solver: dict[str, Any]
+    success: bool
+    bto_rms_us: float = 0.0
+    bfo_rms_hz: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+    software: dict[str, str] = field(default_factory=dict)
+
+    # ---------------------------------------------------------------------------------- views
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        return {"schema_version": SCHEMA_VERSION, "kind": "mh370nlp.solution", **d}
+
+    def to_json(self, indent: int | None = 2) -> str:
+        if not self.success:
+            raise SolveError(f"not a solution: IPOPT {self.solver.get('status')}; nothing to write")
+        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+
+    def write(self, path: str | Path) -> Path:
+        """Validate against the schema and write atomically."""
+        text = self.to_json()
+        validate(json.loads(text))
+        return atomic_write_text(path, text + "\n")
+
+    @property
+    def fitted(self) -> list[HandshakeFit]:
+        return [h for h in self.handshakes if h.used_in_fit]
+
+    def __str__(self) -> str:
+        return format_summary(self)
+
+    def _repr_pretty_(self, p, cycle):  # IPython
+        p.text(str(self))
+
+
+def schema() -> dict[str, Any]:
+    """The JSON Schema of a solution document."""
+    src = resources.files("mh370nlp.results") / "schemas" / "solution.schema.json"
+    return json.loads(src.read_text())
+
+
+def validate(doc: dict[str, Any]) -> None:
+    """Raise ``jsonschema.ValidationError`` unless ``doc`` is a valid solution document."""
+    import jsonschema
+
+    jsonschema.validate(doc, schema())
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file and a rename (atomic on POSIX)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a result file follows the user's umask
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_solution(path: str | Path) -> dict[str, Any]:
+    """Read and validate a solution JSON file (returns the document)."""
+    doc = json.loads(Path(path).read_text())
+    validate(doc)
+    return doc
+
+
+# ------------------------------------------------------------------------------------ printing
+def format_summary(sol: Solution) -> str:
+    p = sol.parameters
+    lines = []
+    status = "ok" if sol.success else "FAILED"
+    st = sol.solver
+    lines.append(
+        f"{sol.problem.get('name', '?')}: IPOPT {st.get('status')} ({status}), {st.get('iterations')} iterations, "
+        f"{st.get('solve_time_s', float('nan')):.2f} s (build {st.get('build_time_s', float('nan')):.2f} s)"
+    )
+    lines.append(
+        f"epsilon {sol.epsilon_km:.3f} km  (winds off: {sol.epsilon_no_wind_km:.3f} km)   objective: {sol.objective}"
+    )
+    bias = f"{p['bfo_bias_hz']:.1f} Hz ({'estimated' if p.get('bfo_bias_estimated') else 'fixed'})"
+    lines.append(
+        f"BTO RMS {sol.bto_rms_us:.1f} us over the fitted arcs; BFO RMS {sol.bfo_rms_hz:.1f} Hz; BFO bias {bias}"
+    )
+    speed = f"Mach {p['mach']:.4f}" if "mach" in p else f"TAS {p['tas_kt']:.1f} kt"
+    lines.append(
+        f"TTT {p['ttt_min']:.3f} min   TK {p['tk_deg']:.3f} deg ({p['turn_direction']} turn of "
+        f"{p['turn_angle_deg']:.1f} deg)   {speed}   FL {p['fl']:.1f}{'' if p['fl_free'] else ' (fixed)'}"
+    )
+    lines.append("")
+    lines.append(
+        f"{'handshake':<10} {'time (UTC)':<13} {'lat':>8} {'lon':>8} {'GS kt':>6} {'trk':>6} {'d_i km':>8} "
+        f"{'BTO res us':>10} {'BFO res Hz':>10} {'fuel kg':>8}"
+    )
+    for h in sol.handshakes:
+        d = "" if h.arc_distance_km is None else f"{h.arc_distance_km:8.3f}"
+        br = "" if h.bto_residual_us is None else f"{h.bto_residual_us:10.1f}"
+        fr = "" if h.bfo_residual_hz is None else f"{h.bfo_residual_hz:10.1f}"
+        mark = "*" if h.used_in_fit else " "
+        lines.append(
+            f"{h.name:<9}{mark} {h.time_utc[11:23]:<13} {h.lat_deg:8.3f} {h.lon_deg:8.3f} {h.gs_kt:6.0f} "
+            f"{h.track_deg:6.1f} {d:>8} {br:>10} {fr:>10} {h.fuel_kg:8.0f}"
+        )
+    lines.append("(* used in the fit)")
+    f = sol.fuel
+    lines.append("")
+    if f["fuel_error_s"] is None:
+        err = "fuel error not computed (failed solve)"
+    else:
+        err = f"fuel error {f['fuel_error_s']:+.0f} s ({f['fuel_error_pct']:+.2f} %)"
+        err += " fuel-confirmed" if f["fuel_confirmed"] else ""
+    lines.append(
+        f"fuel: {f['fuel_at_radar_kg']:.0f} kg at 18:22, {f['fuel_at_t7_kg']:.0f} kg at t7 "
+        f"({f['constraint']} constraint); {err}"
+    )
+    e = sol.end_point
+    lines.append(
+        f"end point E ({e['time_utc'][11:19]} UTC, {e['glide_duration_s'] / 60:.1f} min glide): "
+        f"{e['lat_deg']:.3f}, {e['lon_deg']:.3f}, {e['alt_ft']:.0f} ft"
+    )
+    for w in sol.warnings:
+        lines.append(f"warning: {w}")
+    return "\n".join(lines)

@@ -1,0 +1,642 @@
+"""Complete search of a problem file's box: the forward model at every grid point, vectorised in NumPy.
+
+The baseline the NLP is measured against (``mh370nlp sweep --method grid``): the optimal-search paper's
+42 240-trajectory refined grid, integrated with **the NLP's own physics and transcription**:
+
+* the rates are :meth:`FlightModel.rates <mh370nlp.dynamics.FlightModel.rates>` called with NumPy arrays of
+  shape ``(n,)`` -- one trajectory per element -- where the NLP passes CasADi symbols;
+* the integrator is :func:`mh370nlp.transcription.rk4` over the node times and step sizes of the
+  :class:`~mh370nlp.transcription.TrajectoryNLP` built for the problem (``t_nodes``, ``_h``,
+  ``steps_per_interval``): a grid point's node states are the NLP's forward simulation of that point;
+* the start state is the NLP's (:meth:`TrajectoryNLP.start_state`: fuel from the 17:07 -> 18:22 bookkeeping
+  for the FL and speed);
+* the arc distances are :func:`mh370nlp.bto.arc_distance_m` at the fitted nodes (``obs_node``).
+
+Weather.  The NLP's graph clamps every weather input to the grid box; so does the search (the policy of
+``weather.with_policy("clamp")``, without its warnings), and it records per trajectory whether any lookup
+was clamped (``left_grid``).  Two evaluations of the same piecewise-multilinear interpolant:
+
+``weather_eval="uvt"``
+    :meth:`WeatherGrid.uvt` of the clamping copy, once per RK4 stage for all trajectories of a chunk
+    (scipy's 4-D ``RegularGridInterpolator``: about 0.8 us per point).
+``weather_eval="fast"`` (the default; ``method="linear"`` grids only, smooth grids use ``uvt``)
+    the same interpolant in two separable stages.  A chunk flies at one flight level (one pressure) and each
+    RK4 stage is at one time, so the (t, ln p) part of the multilinear interpolation is done once per stage
+    on the (lat, lon) nodes (a few thousand numbers); each trajectory then needs a bilinear lookup.  A
+    multilinear interpolant is separable, so this is the same function to rounding (the tests compare it
+    with ``uvt``; over the refined grid the results agree to 1e-11 km).  On the refined grid it cuts the
+    weather time per 4 224-trajectory chunk from about 19 s to under 2 s.
+
+Fuel error of a grid point: (fuel at t7) / (burn rate at t7), the linear extrapolation from the t7 state;
+the :class:`~mh370nlp.solution.Solution` of a consistent point (:meth:`GridResult.solutions`) computes it
+exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+import time
+import warnings
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core.constants import KT_M_S
+from ..core.errors import Mh370Error
+from ..inputs.problem import PARAMS, Problem
+from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl
+from ..models.bto import arc_distance_m
+from ..nlp.transcription import NlpResult, rk4
+from ..weather.grid import WeatherGrid
+
+AXIS_NAMES = PARAMS  # ("ttt_min", "tk_deg", "speed", "fl"): the axis order of the 4-D grid and its flat index
+WEATHER_EVALS = ("fast", "uvt")
+_ARRAYS = ("ttt_min", "tk_deg", "speed", "fl", "epsilon_km", "d_km", "fuel_t7_kg", "fuel_error_s", "lat_deg",
+           "lon_deg", "gs_kt", "left_grid")  # fmt: skip
+_PER_POINT = _ARRAYS[4:]  # what the evaluator returns per trajectory
+
+
+# ----------------------------------------------------------------------------------------- weather
+class _Axis:
+    """Cell lookup on an ascending axis: arithmetic when the spacing is uniform (the usual lat/lon grid),
+    else a binary search.  Points are clamped to the axis first (the NLP graph's clamp)."""
+
+    def __init__(self, x: np.ndarray):
+        self.x = np.asarray(x, dtype=float)
+        self.lo, self.hi = float(self.x[0]), float(self.x[-1])
+        self.n = self.x.size
+        self.step = (self.hi - self.lo) / (self.n - 1)
+        self.uniform = bool(np.allclose(np.diff(self.x), self.step, rtol=1e-12, atol=0.0))
+        # the tolerance of WeatherGrid._apply_policy: rounding-level excursions are not "outside"
+        self.tol = 1e-9 * max(1.0, abs(self.lo), abs(self.hi))
+
+    def cells(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(cell index, local coordinate in [0, 1]) of each point."""
+        xc = np.minimum(np.maximum(x, self.lo), self.hi)
+        if self.uniform:
+            s = (xc - self.lo) / self.step
+            k = np.minimum(s.astype(np.intp), self.n - 2)
+            return k, s - k
+        k = np.minimum(np.maximum(np.searchsorted(self.x, xc) - 1, 0), self.n - 2)
+        x0 = self.x.take(k)
+        return k, (xc - x0) / (self.x.take(k + 1) - x0)
+
+    def outside(self, x):
+        return (x < self.lo - self.tol) | (x > self.hi + self.tol)
+
+
+def _cell(axis: np.ndarray, x: float) -> tuple[int, float]:
+    """Cell index and local coordinate of a scalar in an ascending axis (as RegularGridInterpolator)."""
+    k = int(np.clip(np.searchsorted(axis, x) - 1, 0, axis.size - 2))
+    return k, (x - axis[k]) / (axis[k + 1] - axis[k])
+
+
+class _ChunkWeather:
+    """The weather as :class:`FlightModel` sees it while one chunk (one flight level) is integrated.
+
+    Duck-types :meth:`WeatherGrid.uvt`: clamps to the grid box like ``weather.with_policy("clamp")`` (without
+    the warning), ORs each trajectory's out-of-box flag into ``left`` and times itself (``seconds``)."""
+
+    def __init__(self, weather: WeatherGrid, n: int, p_hpa: float, mode: str):
+        self.clamp = weather.with_policy("clamp")
+        self.n = n
+        self.left = np.zeros(n, dtype=bool)
+        self.seconds = 0.0
+        self.calls = 0
+        self.axes = [_Axis(a) for a in (weather.times_s, weather.pressures_hpa, weather.lats_deg, weather.lons_deg)]
+        self.p_hpa = float(p_hpa)
+        self.fast = mode == "fast" and weather.method == "linear"
+        if self.fast:
+            self._prepare(weather)
+
+    # -- the separable multilinear interpolant
+    def _prepare(self, w: WeatherGrid) -> None:
+        values = np.stack([w.u_ms, w.v_ms, w.t_k])  # (3, time, pressure, lat, lon)
+        x = math.log(min(max(self.p_hpa, w.pressures_hpa[0]), w.pressures_hpa[-1]))
+        k, a = _cell(np.log(w.pressures_hpa), x)
+        fp = values[:, :, k] * (1.0 - a) + values[:, :, k + 1] * a  # linear in ln p, once per chunk
+        self._field_p = np.ascontiguousarray(fp.reshape(3, w.times_s.size, -1))  # (3, time, lat * lon)
+        self._times = w.times_s
+        self._nlon = w.lons_deg.size
+        self._p_out = bool(self.axes[1].outside(self.p_hpa))
+        self._t_key: float | None = None
+        self._field_t: list[np.ndarray] = []
+
+    def _field_at(self, t_s: float) -> list[np.ndarray]:
+        """u, v, T on the (lat, lon) nodes (flat) at time ``t_s`` and the chunk's pressure.  The last one is
+        kept: RK4's two midpoint stages share their time."""
+        if t_s != self._t_key:
+            f = self._field_p
+            if self._times.size == 1:
+                ft = f[:, 0]
+            else:
+                k, a = _cell(self._times, min(max(t_s, self._times[0]), self._times[-1]))
+                ft = f[:, k] * (1.0 - a) + f[:, k + 1] * a
+            self._field_t = [np.ascontiguousarray(q) for q in ft]
+            self._t_key = t_s
+        return self._field_t
+
+    def _bilinear(self, t_s: float, lat: np.ndarray, lon: np.ndarray) -> list[np.ndarray]:
+        i, a = self.axes[2].cells(lat)
+        j, b = self.axes[3].cells(lon)
+        k00 = i * self._nlon + j
+        k01, k10 = k00 + 1, k00 + self._nlon
+        k11 = k10 + 1
+        out = []
+        for q in self._field_at(t_s):
+            f00, f01, f10, f11 = q.take(k00), q.take(k01), q.take(k10), q.take(k11)  # 1-D take: fast gathers
+            lo = f00 + b * (f01 - f00)
+            out.append(lo + a * ((f10 + b * (f11 - f10)) - lo))
+        return out
+
+    # -- the interface FlightModel uses
+    def uvt(self, t_s, p_hpa, lat_deg, lon_deg):
+        t0 = time.perf_counter()
+        lat, lon = np.asarray(lat_deg, dtype=float), np.asarray(lon_deg, dtype=float)
+        if (
+            self.fast
+            and np.ndim(t_s) == 0
+            and np.ndim(p_hpa) == 0
+            and float(p_hpa) == self.p_hpa
+            and lat.shape == lon.shape == (self.n,)
+        ):
+            t = float(t_s)
+            if self._p_out or self.axes[0].outside(t):
+                self.left[:] = True
+            self.left |= self.axes[2].outside(lat) | self.axes[3].outside(lon)
+            u, v, tk = self._bilinear(t, lat, lon)
+        else:
+            self.flag(t_s, p_hpa, lat, lon)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                u, v, tk = self.clamp.uvt(t_s, p_hpa, lat, lon)
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        return u, v, tk
+
+    def flag(self, *coords) -> None:
+        """OR the out-of-box test of points (t, p, lat, lon; broadcast to the chunk) into ``left``."""
+        bad = np.zeros((), dtype=bool)
+        for x, ax in zip(coords, self.axes, strict=True):
+            bad = bad | ax.outside(np.asarray(x, dtype=float))
+        self.left |= np.broadcast_to(bad, self.left.shape)
+
+
+# --------------------------------------------------------------------------------------- evaluator
+class GridEvaluator:
+    """The forward model of one problem in one weather field, for many trajectories at once.
+
+    Builds a :class:`~mh370nlp.fit.Solver` once (about 1.5 s), only to read its transcription -- the time grid,
+    the RK4 step sizes, the fitted observations and their nodes, the start state -- then integrates in NumPy.
+    """
+
+    def __init__(self, problem: Problem, weather: WeatherGrid, *, weather_eval: str = "fast"):
+        from ..nlp.solver import Solver
+
+        if weather_eval not in WEATHER_EVALS:
+            raise ValueError(f"weather_eval must be one of {WEATHER_EVALS}, not {weather_eval!r}")
+        t = time.perf_counter()
+        self.problem = problem
+        self.weather = weather
+        self.weather_eval = weather_eval
+        self.solver = Solver(problem, weather)
+        nlp = self.solver.nlp
+        self.nlp = nlp
+        self.model = nlp.model
+        self.t_nodes = np.asarray(nlp.t_nodes, dtype=float)
+        self.h = np.asarray(nlp._h, dtype=float)
+        self.nsub = int(nlp.opt.steps_per_interval)
+        # epsilon is over the arcs the NLP fits by BTO (a BFO-only observation of "bto+bfo" has no arc)
+        fit = [(o, int(k)) for o, k in zip(nlp.obs, nlp.obs_node, strict=True) if _uses_bto(o)]
+        self.obs = [o for o, _ in fit]
+        self.obs_node = [k for _, k in fit]
+        self.arc_names = tuple(o.name for o in self.obs)
+        self.t7_s = float(nlp.t7_s)
+        self.flight_time_s = self.t7_s - float(self.model.t_radar_s)
+        self.setup_s = time.perf_counter() - t
+
+    @property
+    def rk4_steps(self) -> int:
+        return (len(self.t_nodes) - 1) * self.nsub
+
+    def evaluate(self, ttt_min, tk_deg, speed, fl: float) -> dict[str, Any]:
+        """Integrate the trajectories ``(ttt_min[i], tk_deg[i], speed[i], fl)`` (1-D arrays, one FL).
+
+        Returns a dict of arrays: ``epsilon_km`` (n,), ``d_km`` (n, arcs), ``lat_deg``/``lon_deg``/``gs_kt``
+        at the fitted handshakes (n, arcs), ``fuel_t7_kg``, ``fuel_error_s``, ``left_grid`` (n,); and
+        ``weather_s`` (time in the weather lookup) and ``seconds`` (all)."""
+        t_all = time.perf_counter()
+        ttt, tk, spd = (np.atleast_1d(np.asarray(a, dtype=float)).ravel() for a in (ttt_min, tk_deg, speed))
+        n = ttt.size
+        if not (tk.size == n and spd.size == n):
+            raise ValueError("ttt_min, tk_deg and speed must have the same length")
+        fl = float(fl)
+        # FL as a Python float: the chunk's pressure is a scalar, so a lookup is at one (t, p)
+        p = [ttt, tk, spd, fl]
+        p_hpa = float(isa_pressure_hpa_from_fl(fl))
+        wx = _ChunkWeather(self.weather, n, p_hpa, self.weather_eval)
+        nlp, model = self.nlp, self.model
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            x0 = nlp._start_state_numeric(p)  # the NLP's start state (its weather, clamped)
+        wx.flag(model.t_radar_s, p_hpa, nlp.lat0, nlp.lon0)
+        x = [np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for v in x0]
+
+        def f(t, xs):
+            return model.rates(t, xs, p, wx)
+
+        at_node = {k: i for i, k in enumerate(self.obs_node)}
+        states: list = [None] * len(self.obs)  # the state at each fitted node
+        if 0 in at_node:
+            states[at_node[0]] = x
+        nodes, h, nsub = self.t_nodes, self.h, self.nsub
+        for k in range(len(nodes) - 1):
+            x = rk4(f, nodes[k], x, h[k], nsub)  # returns new arrays: earlier states stay valid
+            i = at_node.get(k + 1)
+            if i is not None:
+                states[i] = x
+        fuel7 = x[3]
+        burn7 = -f(self.t7_s, x)[3]  # t/s at the t7 state
+        h_m = fl_to_m(fl)
+        lat = np.stack([s[0] for s in states], axis=1)
+        lon = np.stack([s[1] for s in states], axis=1)
+        gs = np.stack(
+            [model.flight_data(o.time_s, s, p, wx)["gs_m_s"] / KT_M_S for o, s in zip(self.obs, states, strict=True)],
+            axis=1,
+        )
+        d = np.stack(
+            [
+                arc_distance_m(o.time_s, o.bto_us, s[0], s[1], h_m, eph=nlp.eph, bias_us=nlp.bto_bias_us) / 1000.0
+                for o, s in zip(self.obs, states, strict=True)
+            ],
+            axis=1,
+        )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            err_s = fuel7 / burn7
+        return {
+            "epsilon_km": np.sqrt(np.sum(d * d, axis=1)),
+            "d_km": d,
+            "fuel_t7_kg": 1000.0 * fuel7,
+            "fuel_error_s": err_s,
+            "lat_deg": lat,
+            "lon_deg": lon,
+            "gs_kt": gs,
+            "left_grid": wx.left.copy(),
+            "weather_s": wx.seconds,
+            "seconds": time.perf_counter() - t_all,
+        }
+
+
+# ------------------------------------------------------------------------------------------ result
+@dataclass
+class GridResult:
+    """The forward model at N points: parameters, epsilon, arc distances and the state at each fitted arc.
+
+    Arrays have length N (``d_km``, ``lat_deg``, ``lon_deg``, ``gs_kt``: (N, arcs), columns ``arc_names``).
+    ``speed`` is Mach or TAS in kt (``speed_key``), ``tk_deg`` unwrapped as in the NLP.  A grid search also
+    sets ``axes`` (each axis's values, in :data:`AXIS_NAMES` order); its point ``i`` is the C-order flat index
+    of the 4-D grid ``np.meshgrid(*axes.values(), indexing="ij")``.  ``fuel_error_s`` is the linear
+    extrapolation (fuel at t7 / burn rate at t7); ``left_grid`` marks trajectories clamped to the weather
+    grid's edge somewhere.  ``meta``: problem, weather, timings."""
+
+    ttt_min: np.ndarray
+    tk_deg: np.ndarray
+    speed: np.ndarray
+    fl: np.ndarray
+    epsilon_km: np.ndarray
+    d_km: np.ndarray
+    fuel_t7_kg: np.ndarray
+    fuel_error_s: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    gs_kt: np.ndarray
+    left_grid: np.ndarray
+    arc_names: tuple[str, ...]
+    wall_time_s: float
+    axes: dict[str, np.ndarray] | None = None
+    speed_key: str = "mach"
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.epsilon_km.size)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The 4-D grid's shape (:data:`AXIS_NAMES` order)."""
+        if self.axes is None:
+            raise ValueError("these points are not a grid (no axes)")
+        return tuple(len(self.axes[k]) for k in AXIS_NAMES)
+
+    @property
+    def fuel_error_pct(self) -> np.ndarray:
+        """Fuel error in % of the flight time from the radar fix to t7."""
+        return 100.0 * self.fuel_error_s / float(self.meta.get("flight_time_s", np.nan))
+
+    def consistent(self, threshold_km: float = 25.0) -> np.ndarray:
+        """Boolean mask of the points with epsilon <= ``threshold_km`` (NaN is not consistent)."""
+        with np.errstate(invalid="ignore"):
+            return np.isfinite(self.epsilon_km) & (self.epsilon_km <= threshold_km)
+
+    def params(self, i: int) -> dict[str, float]:
+        """The parameters of point ``i`` (internal names: ttt_min, tk_deg, speed, fl)."""
+        return {k: float(getattr(self, k)[i]) for k in AXIS_NAMES}
+
+    def __repr__(self) -> str:
+        n_ok = int(np.count_nonzero(self.consistent()))
+        best = int(np.nanargmin(self.epsilon_km)) if len(self) and np.any(np.isfinite(self.epsilon_km)) else None
+        s = f"GridResult({len(self)} points, {n_ok} with epsilon <= 25 km, {self.wall_time_s:.1f} s"
+        if best is not None:
+            p = self.params(best)
+            s += (f"; best {self.epsilon_km[best]:.2f} km at TTT {p['ttt_min']:g} TK {p['tk_deg']:g} "
+                  f"{self.speed_key} {p['speed']:g} FL {p['fl']:g}")  # fmt: skip
+        return s + ")"
+
+    # ------------------------------------------------------------------------------- families
+    def families(self, threshold_km: float = 25.0) -> list[dict[str, Any]]:
+        """Connected groups of consistent grid points, best first.
+
+        Two points are neighbours when they differ by at most one grid step in every axis (full
+        connectivity of the 4-D grid, diagonals included).  Each family is a dict: ``size``,
+        ``best_epsilon_km``, ``best_index`` (flat index of its best point), ``best`` (that point's
+        parameters), ``ranges`` (axis name -> (min, max) over the family), ``left_grid`` (members flagged)."""
+        from scipy import ndimage
+
+        mask = self.consistent(threshold_km).reshape(self.shape)
+        labels, n_lab = ndimage.label(mask, structure=np.ones((3,) * mask.ndim, dtype=bool))
+        flat = labels.ravel()
+        order = np.argsort(flat, kind="stable")
+        bounds = np.searchsorted(flat[order], np.arange(1, n_lab + 2))
+        out = []
+        for lab in range(n_lab):
+            idx = order[bounds[lab] : bounds[lab + 1]]
+            best = int(idx[np.argmin(self.epsilon_km[idx])])
+            out.append(
+                {
+                    "size": int(idx.size),
+                    "best_epsilon_km": float(self.epsilon_km[best]),
+                    "best_index": best,
+                    "best": self.params(best),
+                    "ranges": {
+                        k: (float(getattr(self, k)[idx].min()), float(getattr(self, k)[idx].max())) for k in AXIS_NAMES
+                    },
+                    "left_grid": int(np.count_nonzero(self.left_grid[idx])),
+                }
+            )
+        return sorted(out, key=lambda fam: fam["best_epsilon_km"])
+
+    # ------------------------------------------------------------------------------ solutions
+    def solutions(self, problem: Problem, weather, threshold_km: float = 25.0, limit: int | None = None) -> list:
+        """Full :class:`~mh370nlp.solution.Solution` objects of the consistent points, best first.
+
+        One :class:`~mh370nlp.fit.Solver` per FL (``fl_fixed``); each point's :class:`NlpResult` is the NLP's
+        own forward simulation (``solver.nlp.simulate``, ``glide_from``) with status ``"grid-evaluation"``,
+        turned into a Solution by ``solver._solution`` (handshakes, exact fuel error, end point E, epsilon
+        without winds).  ``limit`` keeps the best ``limit`` points."""
+        from ..nlp.solver import Solver
+
+        weather = _open_weather(problem, weather)
+        idx = np.flatnonzero(self.consistent(threshold_km))
+        idx = idx[np.argsort(self.epsilon_km[idx], kind="stable")]
+        if limit is not None:
+            idx = idx[: max(int(limit), 0)]
+        solvers: dict = {}
+        out = []
+        for i in idx:
+            params = np.array([getattr(self, k)[i] for k in AXIS_NAMES], dtype=float)
+            key = float(params[3]) if not problem.bounds["fl"].free else None
+            solver = solvers.get(key)
+            if solver is None:
+                solver = Solver(problem, weather, fl_fixed=key)
+                names = tuple(o.name for o in solver.nlp.obs if _uses_bto(o))
+                if names != tuple(self.arc_names):
+                    raise Mh370Error(f"the problem fits {names}, the grid was evaluated at {tuple(self.arc_names)}")
+                solvers[key] = solver
+            out.append(solution_at(solver, params))
+        return out
+
+    # ---------------------------------------------------------------------------------- files
+    def to_npz(self, path: str | Path) -> Path:
+        """Write the result (compressed NumPy archive; no pickles)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
+        if self.axes is not None:
+            arrays.update({f"axis_{k}": np.asarray(v, dtype=float) for k, v in self.axes.items()})
+        meta = {
+            **self.meta,
+            "wall_time_s": self.wall_time_s,
+            "speed_key": self.speed_key,
+            "grid": self.axes is not None,
+        }
+        with path.open("wb") as fh:
+            np.savez_compressed(fh, arc_names=np.array(self.arc_names, dtype=str), meta=np.array(json.dumps(meta)),
+                                **arrays)  # fmt: skip
+        return path
+
+    @classmethod
+    def from_npz(cls, path: str | Path) -> GridResult:
+        """Read a result written by :meth:`to_npz`."""
+        with np.load(Path(path), allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            arrays = {k: z[k] for k in _ARRAYS}
+            axes = {k: z[f"axis_{k}"] for k in AXIS_NAMES} if meta.pop("grid") else None
+            arc_names = tuple(str(s) for s in z["arc_names"])
+        wall = float(meta.pop("wall_time_s"))
+        speed_key = str(meta.pop("speed_key"))
+        return cls(**arrays, arc_names=arc_names, wall_time_s=wall, axes=axes, speed_key=speed_key, meta=meta)
+
+
+def _uses_bto(o) -> bool:
+    return bool(getattr(o, "use_bto", True)) and o.bto_us is not None
+
+
+def solution_at(solver, params) -> Any:
+    """The :class:`~mh370nlp.solution.Solution` of a forward simulation of ``params`` (ttt_min, tk_deg, speed,
+    fl) by ``solver``'s NLP, without optimisation (status ``"grid-evaluation"``, 0 iterations)."""
+    nlp = solver.nlp
+    p = np.asarray(params, dtype=float)
+    t = time.perf_counter()
+    X = nlp.simulate(p)
+    G = nlp.glide_from(X[:, -1], p)
+    bias = float(nlp.bfo_bias_prior_hz)  # a grid point does not estimate the BFO bias: its prior
+    w = np.concatenate([p, X.T.ravel(), G.T.ravel(), [bias]])  # the NLP's decision vector
+    if w.size != nlp._nw:
+        raise Mh370Error(f"grid point: decision vector of {w.size} numbers, the NLP has {nlp._nw}")
+    r = np.asarray(nlp._residual_fn(w)).ravel()
+    objective = float(r @ r)
+    if nlp.fuel_mode == "soft":
+        objective += nlp.fuel_weight * float(X[3, -1]) ** 2
+    res = NlpResult(
+        success=True,
+        status="grid-evaluation",
+        iterations=0,
+        wall_time_s=time.perf_counter() - t,
+        objective=objective,
+        params=p,
+        nodes_t_s=np.asarray(nlp.t_nodes, dtype=float).copy(),
+        nodes_x=X,
+        glide_t_s=np.asarray(nlp.t_glide, dtype=float).copy(),
+        glide_x=G,
+        start=dict(zip(AXIS_NAMES, (float(v) for v in p), strict=True)),
+        bfo_bias_hz=bias,
+    )
+    return solver._solution(res)
+
+
+# ---------------------------------------------------------------------------------------- searches
+def box_axes(problem: Problem, box: str = "refined") -> dict[str, np.ndarray]:
+    """The axes (:data:`AXIS_NAMES` order) of the search box ``box`` of a problem file; without an FL axis
+    the box is at the problem's FL."""
+    if box not in problem.search:
+        have = ", ".join(sorted(problem.search)) or "none"
+        raise Mh370Error(f"{problem.path}: no [search.{box}] box (boxes: {have})")
+    axes_in = problem.search[box]
+    names = {"ttt_min": "ttt_min", "tk_deg": "tk_deg", "speed": problem.speed_key, "fl": "fl"}
+    out = {}
+    for k in AXIS_NAMES:
+        if names[k] in axes_in:
+            out[k] = np.asarray(axes_in[names[k]].values(), dtype=float)
+        elif k == "fl":
+            out[k] = np.array([float(problem.fl)])
+        else:
+            raise Mh370Error(f"{problem.path}: [search.{box}] has no axis {names[k]}")
+    return out
+
+
+def grid_search(
+    problem: Problem,
+    weather: WeatherGrid | str | Path | None = None,
+    *,
+    box: str = "refined",
+    chunk_size: int = 8192,
+    progress: Callable[[int, int], Any] | None = None,
+    weather_eval: str = "fast",
+    workers: int = 1,
+) -> GridResult:
+    """The forward model at every point of the problem file's search box ``box`` (``[search.<box>]``).
+
+    Trajectories are integrated together, one chunk of at most ``chunk_size`` points of one FL at a time.
+    ``progress(n_done, n_total)`` is called at the start and after each chunk.  ``workers > 1`` runs the chunks
+    in that many spawned processes (each builds its own evaluator: ~3 s and ~400 MB per worker; a script that
+    uses them needs the ``if __name__ == "__main__":`` guard of :mod:`multiprocessing`).
+    ``weather_eval``: ``"fast"`` or ``"uvt"`` (see the module docs)."""
+    axes = box_axes(problem, box)
+    mesh = np.meshgrid(*(axes[k] for k in AXIS_NAMES), indexing="ij")
+    points = {k: m.ravel() for k, m in zip(AXIS_NAMES, mesh, strict=True)}
+    res = evaluate_points(problem, weather, points, chunk_size=chunk_size, progress=progress,
+                          weather_eval=weather_eval, workers=workers)  # fmt: skip
+    res.axes = axes
+    res.meta["box"] = box
+    return res
+
+
+def evaluate_points(
+    problem: Problem,
+    weather: WeatherGrid | str | Path | None,
+    points: dict[str, Any],
+    *,
+    chunk_size: int = 8192,
+    progress: Callable[[int, int], Any] | None = None,
+    weather_eval: str = "fast",
+    workers: int = 1,
+    evaluator: GridEvaluator | None = None,
+) -> GridResult:
+    """The forward model at arbitrary points ``{"ttt_min": [...], "tk_deg": [...], "speed": [...], "fl": [...]}``
+    (a point set, not a grid: no ``axes``).  ``evaluator`` re-uses a built :class:`GridEvaluator`."""
+    t_wall = time.perf_counter()
+    weather = _open_weather(problem, weather) if evaluator is None else evaluator.weather
+    ev = evaluator or GridEvaluator(problem, weather, weather_eval=weather_eval)
+    cols = {k: np.atleast_1d(np.asarray(points[k], dtype=float)).ravel() for k in AXIS_NAMES}
+    n = cols["ttt_min"].size
+    if any(c.size != n for c in cols.values()):
+        raise ValueError("points: all four parameter arrays must have the same length")
+    chunk_size = max(int(chunk_size), 1)
+    chunks = []
+    for fl in np.unique(cols["fl"]):
+        idx = np.flatnonzero(cols["fl"] == fl)
+        chunks += [(float(fl), idx[a : a + chunk_size]) for a in range(0, idx.size, chunk_size)]
+    n_arcs = len(ev.arc_names)
+    out = {k: np.empty((n, n_arcs)) if k in ("d_km", "lat_deg", "lon_deg", "gs_kt") else np.empty(n)
+           for k in _PER_POINT}  # fmt: skip
+    out["left_grid"] = np.zeros(n, dtype=bool)
+    stats = {"weather_s": 0.0, "integration_s": 0.0}
+    done = 0
+    if progress is not None:
+        progress(0, n)
+
+    def collect(idx, r):
+        nonlocal done
+        for k in _PER_POINT:
+            out[k][idx] = r[k]
+        stats["weather_s"] += r["weather_s"]
+        stats["integration_s"] += r["seconds"]
+        done += idx.size
+        if progress is not None:
+            progress(done, n)
+
+    tasks = [(fl, cols["ttt_min"][i], cols["tk_deg"][i], cols["speed"][i]) for fl, i in chunks]
+    workers = max(1, min(int(workers), len(chunks)))
+    if workers > 1:
+        # spawned workers (CasADi objects are never shared across a fork), each building its own evaluator
+        init = (problem, _weather_fields(weather), ev.weather_eval)
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=init) as pool:
+            futures = {pool.submit(_evaluate_chunk, *task): idx for task, (_, idx) in zip(tasks, chunks, strict=True)}
+            for fut in as_completed(futures):
+                collect(futures[fut], fut.result())
+    else:
+        for task, (_, idx) in zip(tasks, chunks, strict=True):
+            collect(idx, ev.evaluate(task[1], task[2], task[3], task[0]))
+    wall = time.perf_counter() - t_wall
+    meta = {
+        "problem": problem.name,
+        "problem_sha256": problem.sha256,
+        "weather_file": Path(str(weather.path)).name,
+        "weather_sha256": getattr(weather, "sha256", "") or "",
+        "weather_eval": ev.weather_eval if weather.method == "linear" else "uvt",
+        "flight_time_s": ev.flight_time_s,
+        "rk4_steps": ev.rk4_steps,
+        "workers": workers,
+        "chunks": len(chunks),
+        "setup_s": ev.setup_s if evaluator is None else 0.0,
+        "integration_s": stats["integration_s"],  # summed over chunks (CPU time of the workers)
+        "weather_s": stats["weather_s"],
+        "arithmetic_s": stats["integration_s"] - stats["weather_s"],
+    }
+    return GridResult(**{k: cols[k] for k in AXIS_NAMES}, **out, arc_names=ev.arc_names, wall_time_s=wall,
+                      speed_key=problem.speed_key, meta=meta)  # fmt: skip
+
+
+_WORKER_EVALUATOR: GridEvaluator | None = None
+
+
+def _weather_fields(w: WeatherGrid) -> dict[str, Any]:
+    """The defining fields of a weather grid (plain arrays: cheap to pickle, no interpolant caches)."""
+    names = ("path", "sha256", "times_s", "pressures_hpa", "lats_deg", "lons_deg", "u_ms", "v_ms", "t_k", "method",
+             "out_of_domain", "notes", "winds_off")  # fmt: skip
+    return {k: getattr(w, k) for k in names}
+
+
+def _init_worker(problem: Problem, weather_fields: dict[str, Any], weather_eval: str) -> None:
+    global _WORKER_EVALUATOR
+    _WORKER_EVALUATOR = GridEvaluator(problem, WeatherGrid(**weather_fields), weather_eval=weather_eval)
+
+
+def _evaluate_chunk(fl, ttt, tk, speed):
+    return _WORKER_EVALUATOR.evaluate(ttt, tk, speed, fl)
+
+
+def _open_weather(problem: Problem, weather) -> WeatherGrid:
+    if isinstance(weather, WeatherGrid):
+        return weather
+    from ..inputs.problem import resolve_weather_path
+    from ..weather.grid import open_weather
+
+    path = resolve_weather_path(problem, None if weather is None else str(weather))
+    return open_weather(path, method=problem.weather_method, out_of_domain=problem.weather_out_of_domain)
