@@ -75,3 +75,48 @@ def solution_doc(problem, grid):
     sol = Solver(problem, grid, fl_fixed=390.0).solve({"ttt_min": 13.0, "tk_deg": 187.0, "speed": 0.835, "fl": 390.0})
     assert sol.success
     return json.loads(sol.to_json())
+
+
+def write_sweep_folder(folder: Path, sols: list[dict], threshold_km: float = 25.0) -> Path:
+    """A sweep folder holding ``sols`` (solution documents), with the keys ``build_summary`` writes, checked
+    against the summary schema, and the tables and endpoints.geojson a real sweep writes."""
+    import json
+
+    from mh370nlp.results.documents import validate
+    from mh370nlp.search import sweep, tables
+
+    summary = {
+        "schema_version": sweep.SUMMARY_SCHEMA_VERSION,
+        "kind": sweep.SUMMARY_KIND,
+        "created_utc": "2024-01-01T00:00:00Z",
+        "software": {"mh370nlp": "test"},
+        "problem": {k: sols[0]["problem"][k] for k in ("name", "path", "sha256")},
+        "weather": sols[0]["weather"],
+        "method": "nlp",
+        "setup": "test",
+        "boxes": [],
+        "threshold_km": threshold_km,
+        "counts": {"starts": len(sols), "done": len(sols), "succeeded": len(sols), "failed": 0, "pending": 0,
+                   "clusters": len(sols), "consistent": len(sols)},
+        "status_counts": {},
+        "interrupted": False,
+        "solutions": sols,
+        "clusters": [
+            {
+                "index": k,
+                "solution_index": k,
+                "count": 1,
+                "epsilon_km": s["epsilon_km"],
+                "consistent": s["epsilon_km"] <= threshold_km,
+                "parameters": {key: s["parameters"][key] for key in ("ttt_min", "tk_deg", "mach", "fl")},
+                "end_point": {"lat_deg": s["end_point"]["lat_deg"], "lon_deg": s["end_point"]["lon_deg"]},
+            }
+            for k, s in enumerate(sols)
+        ],
+        "endpoint_spread": tables.endpoint_spread_summary(tables.endpoint_spread(sols, threshold_km)),
+    }  # fmt: skip
+    validate(json.loads(json.dumps(summary)))
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "summary.json").write_text(json.dumps(summary))
+    tables.write_tables(folder, sols, threshold_km)
+    return folder

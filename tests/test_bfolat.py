@@ -21,11 +21,11 @@ from mh370nlp.bfolat.method import (
     default_pings,
     fit_d,
     tas_doppler_hz,
-    validate,
 )
 from mh370nlp.core.constants import KT_M_S
 from mh370nlp.models import bfo, bto, geodesy
 from mh370nlp.models.satellite import ephemeris
+from mh370nlp.results.documents import validate
 
 H_M = 10668.0
 

@@ -105,9 +105,9 @@ def test_solve_example_writes_valid_json(tmp_path):
     assert r.returncode == 0, r.stderr
     for needle in ("epsilon", "TTT", "end point E", "fuel error", "arc7"):
         assert needle in r.stdout
-    from mh370nlp.results.solution import load_solution
+    from mh370nlp.results.documents import read_document
 
-    doc = load_solution(out)
+    doc = read_document(out)
     assert doc["schema_version"] == "1.0" and doc["parameters"]["fl"] == 400.0
     assert doc["weather"]["file"] == WEATHER_NC.name and len(doc["weather"]["sha256"]) == 64
     assert len(doc["problem"]["sha256"]) == 64

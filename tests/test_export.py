@@ -15,6 +15,8 @@ import pytest
 from mh370nlp.core.errors import Mh370Error
 from mh370nlp.export import formats as ex
 
+from .conftest import write_sweep_folder
+
 K = "{http://www.opengis.net/kml/2.2}"
 
 
@@ -27,49 +29,10 @@ def solution_file(solution_doc, tmp_path):
 
 @pytest.fixture
 def sweep_dir(solution_doc, tmp_path):
-    """A sweep folder of two solutions (the real one and a copy with a larger epsilon), written with the keys
-    ``sweep.build_summary`` writes and checked against the summary schema, and its real endpoints.geojson."""
-    from mh370nlp.search import sweep, tables
-
+    """A sweep folder of two solutions (the real one and a copy with a larger epsilon)."""
     other = json.loads(json.dumps(solution_doc))
     other["epsilon_km"] = solution_doc["epsilon_km"] + 1.0
-    sols = [solution_doc, other]
-    p = solution_doc["parameters"]
-    summary = {
-        "schema_version": sweep.SUMMARY_SCHEMA_VERSION,
-        "kind": sweep.SUMMARY_KIND,
-        "created_utc": "2024-01-01T00:00:00Z",
-        "software": {"mh370nlp": "test"},
-        "problem": {k: solution_doc["problem"][k] for k in ("name", "path", "sha256")},
-        "weather": solution_doc["weather"],
-        "method": "nlp",
-        "setup": "test",
-        "boxes": [],
-        "threshold_km": 25.0,
-        "counts": {"starts": 2, "done": 2, "succeeded": 2, "failed": 0, "pending": 0, "clusters": 2, "consistent": 2},
-        "status_counts": {},
-        "interrupted": False,
-        "solutions": sols,
-        "clusters": [
-            {
-                "index": k,
-                "solution_index": k,
-                "count": 1,
-                "epsilon_km": s["epsilon_km"],
-                "consistent": True,
-                "parameters": {key: p[key] for key in ("ttt_min", "tk_deg", "mach", "fl")},
-                "end_point": {"lat_deg": s["end_point"]["lat_deg"], "lon_deg": s["end_point"]["lon_deg"]},
-            }
-            for k, s in enumerate(sols)
-        ],
-        "endpoint_spread": tables.endpoint_spread_summary(tables.endpoint_spread(sols, 25.0)),
-    }
-    sweep.validate_summary(json.loads(json.dumps(summary)))
-    d = tmp_path / "sweep"
-    d.mkdir()
-    (d / "summary.json").write_text(json.dumps(summary))
-    tables.write_tables(d, sols, 25.0)  # consistent.csv, ..., endpoints.geojson, as a real sweep writes them
-    return d
+    return write_sweep_folder(tmp_path / "sweep", [solution_doc, other], 25.0)
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from mh370nlp.inputs.problem import Axis
 from mh370nlp.models import bto
 from mh370nlp.models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl
 from mh370nlp.nlp.solver import Solver
-from mh370nlp.results.solution import validate
+from mh370nlp.results.documents import validate
 from mh370nlp.search.grid import (
     AXIS_NAMES,
     GridEvaluator,

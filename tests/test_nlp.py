@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 
 from mh370nlp.models import bto, geodesy
 from mh370nlp.nlp.solver import Solver
-from mh370nlp.results.solution import validate
+from mh370nlp.results.documents import validate
 
 from .conftest import write_handshakes
 

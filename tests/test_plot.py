@@ -15,7 +15,8 @@ from mh370nlp.bfolat.method import bfo_latitude
 from mh370nlp.cli.plot import add_plot_parser
 from mh370nlp.core.errors import Mh370Error
 from mh370nlp.plot import figures as plot
-from mh370nlp.search import tables
+
+from .conftest import write_sweep_folder
 
 
 @pytest.fixture(autouse=True)
@@ -43,27 +44,7 @@ def sweep_dir(tmp_path, solution_doc):
     doc2["end_point"]["lon_deg"] += 0.3
     for p in doc2["trajectory"] + doc2["handshakes"]:
         p["lon_deg"] += 0.3
-    sols = [solution_doc, doc2]
-    summary = {
-        "schema_version": "1.0",
-        "kind": "mh370nlp.sweep",
-        "created_utc": "2024-01-01T00:00:00Z",
-        "software": {"mh370nlp": "test"},
-        "problem": solution_doc["problem"],
-        "weather": solution_doc["weather"],
-        "method": "multistart",
-        "setup": "test",
-        "boxes": ["tiny"],
-        "threshold_km": 30.0,
-        "counts": {"starts": 2, "done": 2, "succeeded": 2, "failed": 0, "pending": 0, "clusters": 2},
-        "interrupted": False,
-        "solutions": sols,
-    }
-    d = tmp_path / "sweep"
-    d.mkdir()
-    (d / "summary.json").write_text(json.dumps(summary))
-    (d / "endpoints.geojson").write_text(json.dumps(tables.endpoints_geojson(sols, 30.0)))
-    return d
+    return write_sweep_folder(tmp_path / "sweep", [solution_doc, doc2], 30.0)
 
 
 @pytest.fixture(scope="module")

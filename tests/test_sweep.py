@@ -16,6 +16,7 @@ import pytest
 
 from mh370nlp.core.errors import Mh370Error
 from mh370nlp.inputs.problem import Axis, load_problem
+from mh370nlp.results.documents import schema, validate
 from mh370nlp.search import sweep, tables
 
 from .conftest import ROOT, WEATHER_NC
@@ -109,11 +110,10 @@ def test_start_grid_ids_bounds_and_fl_groups():
 def test_tiny_sweep_summary_is_valid(tiny_run):
     out = tiny_run.out_dir
     doc = json.loads((out / "summary.json").read_text())
-    sweep.validate_summary(doc)
+    validate(doc)
     import jsonschema
 
-    jsonschema.Draft202012Validator.check_schema(sweep.summary_schema())
-    from mh370nlp.results.solution import validate
+    jsonschema.Draft202012Validator.check_schema(schema("mh370nlp.sweep"))
 
     assert doc["kind"] == "mh370nlp.sweep" and doc["method"] == "nlp" and doc["schema_version"] == "1.0"
     c = doc["counts"]
@@ -153,7 +153,7 @@ def test_tiny_sweep_summary_is_valid(tiny_run):
     with pytest.raises(Exception, match="is not valid|required"):
         bad = dict(doc)
         bad.pop("counts")
-        sweep.validate_summary(bad)
+        validate(bad)
 
 
 @pytest.mark.slow
@@ -287,7 +287,7 @@ def test_dask_gives_the_same_solutions(tiny_run, tmp_path):
     assert res.counts["done"] == 4 and res.counts["failed"] == 0
     assert len({r["worker"] for r in res.records}) == 2  # both workers took starts
     same_clusters(res.clusters, tiny_run.clusters)
-    sweep.validate_summary(json.loads((tmp_path / "dask" / "summary.json").read_text()))
+    validate(json.loads((tmp_path / "dask" / "summary.json").read_text()))
 
 
 # ------------------------------------------------------------------------- crashes and timeouts
@@ -391,7 +391,7 @@ def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
     res = sweep.run_grid(tiny_problem(), tmp_path / "grid", weather=WEATHER_NC, threshold_km=25.0)
     assert seen == {"box": "refined", "threshold_km": 25.0}
     doc = json.loads((tmp_path / "grid" / "summary.json").read_text())
-    sweep.validate_summary(doc)
+    validate(doc)
     assert doc["method"] == "grid" and res.counts["clusters"] == len(tiny_run.clusters)
     assert doc["counts"]["starts"] == 42 and doc["counts"]["consistent"] == tiny_run.counts["consistent"]
     for name in ("consistent.csv", "flight_levels.csv", "endpoints.geojson"):
@@ -442,7 +442,7 @@ def test_grid_method_with_the_real_grid_search(tmp_path):
     problem = replace(tiny_problem(), search={"tiny": box})
     res = sweep.run_grid(problem, tmp_path / "grid", weather=WEATHER_NC, boxes=["tiny"])
     doc = json.loads((tmp_path / "grid" / "summary.json").read_text())
-    sweep.validate_summary(doc)
+    validate(doc)
     assert doc["method"] == "grid" and doc["counts"]["starts"] == 8 and res.counts["consistent"] >= 1
     assert len(doc["solutions"]) == doc["counts"]["consistent"]
     assert all(s["epsilon_km"] <= 25.0 for s in doc["solutions"])

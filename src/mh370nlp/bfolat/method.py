@@ -70,11 +70,9 @@ Times are s after 2014-03-07T00:00Z inside, ISO 8601 UTC in the results; units a
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -87,9 +85,11 @@ from ..core.errors import DomainError, Mh370Error
 from ..core.timebase import format_clock, format_utc, parse_utc
 from ..models import bfo, bto, geodesy
 from ..models.satellite import Ephemeris, ephemeris
+from ..results.documents import BFOLAT_KIND, document_text, write_document
+from ..results.io import json_safe
 
 SCHEMA_VERSION = "1.0"
-KIND = "mh370nlp.bfo_latitude"
+KIND = BFOLAT_KIND
 
 OS_TAS_ECEF_M = (18155.0e3, 38063.0e3, 0.0)
 """Tas's origin Os, the nominal satellite, ECEF (m) (METHOD.md section 8)."""
@@ -323,7 +323,7 @@ class BfoLatitudeResult:
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
-        return _clean(
+        return json_safe(
             {
                 "schema_version": SCHEMA_VERSION,
                 "kind": KIND,
@@ -337,43 +337,14 @@ class BfoLatitudeResult:
         )
 
     def to_json(self, indent: int | None = 2) -> str:
-        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+        return document_text(self.to_dict(), indent=indent)
 
     def write(self, path: str | Path) -> Path:
         """Validate against the shipped schema and write atomically."""
-        from ..results.solution import atomic_write_text
-
-        text = self.to_json()
-        validate(json.loads(text))
-        return atomic_write_text(path, text + "\n")
+        return write_document(path, self.to_dict())
 
     def __str__(self) -> str:
         return format_table(self)
-
-
-def schema() -> dict[str, Any]:
-    """The JSON Schema of a BFO-latitude document."""
-    src = resources.files("mh370nlp.results") / "schemas" / "bfo_latitude.schema.json"
-    return json.loads(src.read_text())
-
-
-def validate(doc: dict[str, Any]) -> None:
-    """Raise ``jsonschema.ValidationError`` unless ``doc`` is a valid BFO-latitude document."""
-    import jsonschema
-
-    jsonschema.Draft202012Validator(schema()).validate(doc)
-
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 # ------------------------------------------------------------------------------- the estimator

@@ -47,3 +47,11 @@ class ProblemFileError(Mh370Error):
 
 class SolveError(Mh370Error):
     """A solve that failed; carries the solver's status."""
+
+
+class OutputPathError(DataFileError):
+    """An output path that must not or cannot be written (a link, a FIFO, a folder, a read-only folder)."""
+
+
+class DocumentError(DataFileError):
+    """A result document (solution, sweep summary, BFO-latitude run) that is missing, not JSON or not valid."""

@@ -22,14 +22,12 @@ from typing import Any
 
 from ..core.constants import FT_M
 from ..core.errors import Mh370Error
+from ..results.documents import BFOLAT_KIND, SOLUTION_KIND, SWEEP_KIND, read_result
 
 FORMATS = ("geojson", "kml", "csv")
 SUFFIXES = {".geojson": "geojson", ".json": "geojson", ".kml": "kml", ".csv": "csv"}
 KML_NS = "http://www.opengis.net/kml/2.2"
 
-SOLUTION_KIND = "mh370nlp.solution"
-SWEEP_KIND = "mh370nlp.sweep"
-BFOLAT_KIND = "mh370nlp.bfo_latitude"
 KINDS = {SOLUTION_KIND: "solution", SWEEP_KIND: "sweep", BFOLAT_KIND: "bfo_latitude"}
 
 SOLUTION_CSV_COLUMNS = (
@@ -86,83 +84,18 @@ class ExportInput:
 
 
 # ------------------------------------------------------------------------------------- reading
-def _fail(path: Path, fault: str) -> Mh370Error:
-    return Mh370Error(f"{path}: {' '.join(str(fault).split())}")
-
-
-def _read_json(path: Path) -> Any:
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise _fail(path, "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise _fail(path, f"cannot read: {exc}") from None
-    try:
-        return json.loads(text, parse_constant=_reject_constant)
-    except ValueError as exc:
-        raise _fail(path, f"not valid JSON: {exc}") from None
-
-
-def _reject_constant(name: str):
-    raise ValueError(f"non-finite number {name} (not allowed in JSON)")
-
-
-def _check(path: Path, doc: dict[str, Any], what: str, validator) -> None:
-    import jsonschema
-
-    try:
-        validator(doc)
-    except jsonschema.ValidationError as exc:
-        where = exc.json_path if getattr(exc, "json_path", None) else "$"
-        msg = exc.message if len(exc.message) <= 160 else exc.message[:157] + "..."
-        raise _fail(path, f"not a valid {what} document at {where}: {msg}") from None
-
-
 def load_input(path: str | Path) -> ExportInput:
     """Read a solution JSON, a sweep folder (or its summary.json) or a BFO-latitude JSON, checked against its
-    schema.  Raises :class:`Mh370Error` naming the file for a missing file, bad JSON or an unknown kind."""
-    path = Path(path)
-    folder = None
-    if path.is_dir():
-        folder = path
-        path = path / "summary.json"
-        if not path.is_file():
-            raise _fail(folder, "a folder without summary.json (not a sweep folder)")
-    elif not path.exists():
-        raise _fail(path, "no such file or folder")
-    doc = _read_json(path)
-    kind = doc.get("kind") if isinstance(doc, dict) else None
-    if kind not in KINDS:
-        got = f"kind {kind!r}" if isinstance(doc, dict) else f"a JSON {type(doc).__name__}"
-        raise _fail(
-            path, f"{got} is not a solution ({SOLUTION_KIND}), a sweep ({SWEEP_KIND}) or a BFO latitude ({BFOLAT_KIND})"
-        )
-    if kind == SOLUTION_KIND:
-        from ..results.solution import validate
-
-        _check(path, doc, "solution", validate)
-        name = doc["problem"].get("name", "")
-        return ExportInput("solution", path, solutions=[doc], name=name)
-    if kind == SWEEP_KIND:
-        from ..search.sweep import validate_summary
-
-        _check(path, doc, "sweep summary", validate_summary)
-        endpoints = _read_endpoints((folder or path.parent) / "endpoints.geojson")
-        return ExportInput("sweep", path, solutions=list(doc["solutions"]), endpoints=endpoints,
-                           name=doc["problem"].get("name", ""))  # fmt: skip
-    from ..bfolat.method import validate as validate_bfolat
-
-    _check(path, doc, "BFO-latitude", validate_bfolat)
-    return ExportInput("bfo_latitude", path, runs=list(doc["runs"]), name=doc["method"].get("name", "bfo-latitude"))
-
-
-def _read_endpoints(path: Path) -> dict[str, Any] | None:
-    if not path.is_file():
-        return None
-    gj = _read_json(path)
-    if not (isinstance(gj, dict) and gj.get("type") == "FeatureCollection" and isinstance(gj.get("features"), list)):
-        raise _fail(path, "not a GeoJSON FeatureCollection")
-    return gj
+    schema (:func:`mh370nlp.results.documents.read_result`)."""
+    res = read_result(path)
+    return ExportInput(
+        KINDS[res.kind],
+        res.path,
+        solutions=res.solutions,
+        runs=list(res.doc.get("runs", [])) if res.kind == BFOLAT_KIND else [],
+        endpoints=res.endpoints,
+        name=res.name,
+    )
 
 
 # ------------------------------------------------------------------------------------- helpers
@@ -505,7 +438,7 @@ def render(inp: ExportInput, fmt: str) -> str:
         try:
             return json.dumps(to_geojson(inp), indent=1, allow_nan=False) + "\n"
         except ValueError as exc:
-            raise _fail(inp.source, f"cannot write GeoJSON: {exc}") from None
+            raise Mh370Error(f"{inp.source}: cannot write GeoJSON: {exc}") from None
     if fmt == "kml":
         return to_kml(inp)
     return to_csv(inp)
@@ -514,14 +447,11 @@ def render(inp: ExportInput, fmt: str) -> str:
 def export(path: str | Path, output: str | Path, fmt: str | None = None) -> Path:
     """Read ``path`` (solution JSON, sweep folder/summary.json or BFO-latitude JSON), write it to ``output``
     as ``fmt`` (default: from the suffix of ``output``) atomically, and return the path written."""
-    from ..results.solution import atomic_write_text
+    from ..results.io import atomic_write_text
 
     fmt = infer_format(output, fmt)
     text = render(load_input(path), fmt)
-    try:
-        return atomic_write_text(output, text)
-    except OSError as exc:
-        raise _fail(Path(output), f"cannot write: {exc.strerror or exc}") from None
+    return atomic_write_text(output, text)
 
 
 __all__ = [

@@ -7,7 +7,6 @@ re-solves from a new start without rebuilding.  ``mh370nlp.solve(problem, start=
 
 from __future__ import annotations
 
-import hashlib
 import math
 import warnings
 from dataclasses import replace
@@ -25,6 +24,7 @@ from ..inputs.problem import PARAMS, Problem, check_against_weather, resolve_wea
 from ..models import aircraft, bfo, bto
 from ..models.atmosphere import fl_to_m
 from ..models.dynamics import FlightModel
+from ..results.io import json_safe
 from ..results.solution import HandshakeFit, Solution
 from ..weather.grid import WeatherGrid, open_weather
 from .transcription import Observation, TrajectoryNLP, TranscriptionOptions
@@ -70,14 +70,6 @@ def parse_start(text: str | dict | None, problem: Problem) -> dict[str, float]:
                 f"--start: {problem.param_key(k)}={start[k]:g} outside its bounds [{b.lower:g}, {b.upper:g}]"
             )
     return start
-
-
-def sha256_file(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 class Solver:
@@ -429,7 +421,7 @@ class Solver:
             bfo_rms_hz=math.sqrt(sum(bfo_res2) / len(bfo_res2)) if bfo_res2 else 0.0,
             objective=prob.objective,
             handshakes=handshakes,
-            fuel=_finite(fuel),
+            fuel=json_safe(fuel),
             end_point=end_point,
             glide_locus=locus,
             trajectory=traj,
@@ -444,10 +436,6 @@ def _p_hpa(fl: float) -> float:
     from ..models.atmosphere import isa_pressure_hpa_from_fl
 
     return float(isa_pressure_hpa_from_fl(fl))
-
-
-def _finite(d: dict) -> dict:
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
 
 
 def _glide_kinematics(g, dg, q, weather, t_s):

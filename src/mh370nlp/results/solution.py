@@ -1,21 +1,18 @@
 """Results as data: the :class:`Solution` of one fit, its JSON form and its schema.
 
-The JSON Schema ships with the package (``mh370nlp/schemas/solution.schema.json``); every document carries
-``schema_version``.  Every number has its unit in its name.  Files are written atomically (a temporary file
-in the same folder, then ``os.replace``), so a crash never leaves half a file.
+The JSON Schema ships with the package (``mh370nlp/results/schemas/solution.schema.json``); every document carries
+``schema_version``.  Every number has its unit in its name.  Files are written atomically through
+:func:`mh370nlp.results.documents.write_document`, so a crash never leaves half a file.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from ..core.errors import SolveError
+from .documents import SOLUTION_KIND, document_text, write_document
 
 SCHEMA_VERSION = "1.0"
 
@@ -74,18 +71,18 @@ class Solution:
     # ---------------------------------------------------------------------------------- views
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        return {"schema_version": SCHEMA_VERSION, "kind": "mh370nlp.solution", **d}
+        return {"schema_version": SCHEMA_VERSION, "kind": SOLUTION_KIND, **d}
 
     def to_json(self, indent: int | None = 2) -> str:
         if not self.success:
             raise SolveError(f"not a solution: IPOPT {self.solver.get('status')}; nothing to write")
-        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+        return document_text(self.to_dict(), indent=indent)
 
     def write(self, path: str | Path) -> Path:
         """Validate against the schema and write atomically."""
-        text = self.to_json()
-        validate(json.loads(text))
-        return atomic_write_text(path, text + "\n")
+        if not self.success:
+            raise SolveError(f"not a solution: IPOPT {self.solver.get('status')}; nothing to write")
+        return write_document(path, self.to_dict())
 
     @property
     def fitted(self) -> list[HandshakeFit]:
@@ -96,46 +93,6 @@ class Solution:
 
     def _repr_pretty_(self, p, cycle):  # IPython
         p.text(str(self))
-
-
-def schema() -> dict[str, Any]:
-    """The JSON Schema of a solution document."""
-    src = resources.files("mh370nlp.results") / "schemas" / "solution.schema.json"
-    return json.loads(src.read_text())
-
-
-def validate(doc: dict[str, Any]) -> None:
-    """Raise ``jsonschema.ValidationError`` unless ``doc`` is a valid solution document."""
-    import jsonschema
-
-    jsonschema.validate(doc, schema())
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file and a rename (atomic on POSIX)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a result file follows the user's umask
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def load_solution(path: str | Path) -> dict[str, Any]:
-    """Read and validate a solution JSON file (returns the document)."""
-    doc = json.loads(Path(path).read_text())
-    validate(doc)
-    return doc
 
 
 # ------------------------------------------------------------------------------------ printing

@@ -35,16 +35,17 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field, fields, replace
 from datetime import UTC, datetime
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from .. import __version__
 from ..core.errors import Mh370Error, ProblemFileError
 from ..inputs.problem import PARAMS, Bound, Problem, check_against_weather, load_problem, resolve_weather_path
+from ..results.documents import SWEEP_KIND, write_document
+from ..results.io import json_safe
 
 SUMMARY_SCHEMA_VERSION = "1.0"
-SUMMARY_KIND = "mh370nlp.sweep"
+SUMMARY_KIND = SWEEP_KIND
 RUNS_FILE = "runs.jsonl"
 SOLUTIONS_FILE = "solutions.jsonl"
 SUMMARY_FILE = "summary.json"
@@ -264,31 +265,20 @@ def run_start(task: dict) -> dict:
         if not sol.success:
             record["error"] = f"IPOPT {sol.solver.get('status')}"
         else:
-            solution = _clean(sol.to_dict())
+            solution = json_safe(sol.to_dict())
     except Mh370Error as exc:
         record["error"] = str(exc)
     except Exception as exc:  # a fault of this start must not stop the sweep
         record["error"] = f"{type(exc).__name__}: {exc}"
     record["wall_time_s"] = time.perf_counter() - t0
     record["worker"] = _worker_name()
-    return {"record": _clean(record), "solution": solution}
+    return {"record": json_safe(record), "solution": solution}
 
 
 def _ignore_sigint() -> None:  # worker initializer: Ctrl-C is the main process's business
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _clean(obj):
-    """NaN and infinities to None (JSON has neither)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    return obj
 
 
 # ------------------------------------------------------------------------------------ backends
@@ -719,25 +709,6 @@ def cluster_runs(records: Iterable[dict], tol: dict[str, float], speed_key: str)
 
 
 # ------------------------------------------------------------------------------------- summary
-def summary_schema() -> dict[str, Any]:
-    """The JSON Schema of summary.json."""
-    src = resources.files("mh370nlp.results") / "schemas" / "summary.schema.json"
-    return json.loads(src.read_text())
-
-
-def validate_summary(doc: dict[str, Any]) -> None:
-    """Raise ``jsonschema.ValidationError`` unless ``doc`` is a valid sweep summary (its solutions are checked
-    against the solution schema)."""
-    import jsonschema
-    from referencing import Registry, Resource
-
-    from ..results.solution import schema as solution_schema
-
-    sol = solution_schema()
-    registry = Registry().with_resource(sol["$id"], Resource.from_contents(sol))
-    jsonschema.Draft202012Validator(summary_schema(), registry=registry).validate(doc)
-
-
 def _now_utc() -> str:
     return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
@@ -845,12 +816,9 @@ def build_summary(
 
 def write_outputs(out_dir: Path, summary: dict[str, Any]) -> list[Path]:
     """Validate and write summary.json, then the tables of its solutions (all atomically)."""
-    from ..results.solution import atomic_write_text
     from . import tables
 
-    text = json.dumps(_clean(summary), indent=1, allow_nan=False)
-    validate_summary(json.loads(text))
-    paths = [atomic_write_text(out_dir / SUMMARY_FILE, text + "\n")]
+    paths = [write_document(out_dir / SUMMARY_FILE, summary, indent=1)]
     return paths + tables.write_tables(out_dir, summary["solutions"], summary["threshold_km"])
 
 
@@ -1138,7 +1106,7 @@ def run_grid(
         except TypeError:  # a result without a length: count its solutions
             n_points += len(found)
         for sol in found:
-            d = _clean(sol.to_dict())
+            d = json_safe(sol.to_dict())
             sid = start_id(box, {k: _param(d, problem, k) for k in PARAMS})
             p = d["parameters"]
             records.append(

@@ -20,7 +20,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..results.solution import atomic_write_text
+from ..results.io import atomic_write_text
 
 ARC7_BTO_US = 18400.0  # the 7th arc's BTO (00:19:29), as in the handshake table
 DEFAULT_LAT_MARGIN_DEG = 0.5

@@ -1,0 +1,125 @@
+"""Writing result files safely: atomic writes into checked output paths, and JSON without NaN.
+
+Every file the package writes goes through :func:`atomic_write_text`: the text lands in a temporary file in the
+target's folder, is flushed to disk, then renamed over the target, so a crash never leaves half a file.  Before
+that, :func:`check_output_path` refuses what a user would not want overwritten or cannot write: a symbolic link,
+a FIFO, a device node or a folder at the target, a target under a regular file, a folder that cannot be written.
+Each refusal is an :class:`~mh370nlp.core.errors.OutputPathError` with one line naming the path.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import stat
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core.errors import OutputPathError
+
+
+def check_output_path(path: str | Path) -> Path:
+    """``path`` if a regular file may be (over)written there, else :class:`OutputPathError`.
+
+    Accepted: a new path whose nearest existing ancestor is a writable folder (missing folders are created on
+    write), or an existing regular file in a writable folder."""
+    path = Path(path)
+    try:
+        st = path.lstat()
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise OutputPathError(path, f"cannot use as output: {exc.strerror or exc}") from None
+    if st is not None:
+        if stat.S_ISLNK(st.st_mode):
+            raise OutputPathError(path, "is a symbolic link; give a regular file or a new path")
+        if stat.S_ISDIR(st.st_mode):
+            raise OutputPathError(path, "is a folder; give a file name")
+        if not stat.S_ISREG(st.st_mode):
+            what = "a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device or special file"
+            raise OutputPathError(path, f"is {what}; give a regular file or a new path")
+    parent = path.parent
+    while True:  # the nearest existing ancestor must be a writable folder
+        try:
+            pst = parent.stat()
+        except FileNotFoundError:
+            if parent == parent.parent:
+                raise OutputPathError(path, "no existing folder above it") from None
+            parent = parent.parent
+            continue
+        except OSError as exc:
+            raise OutputPathError(path, f"cannot use as output: {exc.strerror or exc}") from None
+        if not stat.S_ISDIR(pst.st_mode):
+            raise OutputPathError(path, f"{parent} is a file, not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise OutputPathError(path, f"folder {parent} is not writable")
+        return path
+
+
+def check_output_folder(path: str | Path) -> Path:
+    """``path`` if it is, or can become, a writable folder, else :class:`OutputPathError`."""
+    path = Path(path)
+    if path.is_symlink() and not path.is_dir():
+        raise OutputPathError(path, "is a symbolic link that is not a folder")
+    if path.exists():
+        if not path.is_dir():
+            raise OutputPathError(path, "is a file, not a folder")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise OutputPathError(path, "folder is not writable")
+        return path
+    check_output_path(path)  # a new folder: same rules for where it goes
+    return path
+
+
+def make_output_folder(path: str | Path) -> Path:
+    """Create (if needed) and return a checked output folder."""
+    path = check_output_folder(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(path, f"cannot create the folder: {exc.strerror or exc}") from None
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file and a rename (atomic on POSIX), after
+    :func:`check_output_path`.  The file gets the user's umask permissions."""
+    path = check_output_path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise OutputPathError(path, f"cannot write: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a result file follows the user's umask
+        os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise OutputPathError(path, f"cannot write: {exc.strerror or exc}") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def json_safe(obj: Any) -> Any:
+    """A copy of ``obj`` ready for JSON: NaN and infinities become None (JSON has neither), NumPy scalars and
+    arrays become Python numbers and lists, tuples become lists."""
+    if isinstance(obj, np.generic | np.ndarray):
+        obj = obj.tolist()
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    return obj
