@@ -264,13 +264,6 @@ def latitude_from_z(z_m, h_m: float) -> np.ndarray:
     return lat
 
 
-def _east_crossing(t_s: float, bto_us: float, lat_deg: float, h_m: float, eph) -> float | None:
-    lons = bto.arc_longitudes(t_s, bto_us, lat_deg, h_m, eph=eph)
-    _, lon_sub = bto.subsatellite_point(t_s, eph=eph)
-    east = [lo for lo in lons if ((lo - float(lon_sub) + 540.0) % 360.0) - 180.0 >= 0.0]
-    return east[-1] if east else None
-
-
 # ------------------------------------------------------------------------------------ results
 @dataclass(frozen=True)
 class BfoLatitudeRun:
@@ -677,7 +670,7 @@ def _make_run(*, lat0, lon0, bias, h_m, eph, origin, t0, grid, z, slope, trunc, 
     if bto_fn is not None:
         b_s = bto_fn(series_t)
         for k, t in enumerate(series_t):
-            lo = _east_crossing(float(t), float(b_s[k]), float(ser["lat"][k]), h_m, eph)
+            lo = bto.arc_crossing(float(t), float(b_s[k]), float(ser["lat"][k]), h_m, eph=eph)
             lon_s[k] = np.nan if lo is None else lo
     if np.any(np.isnan(lon_s)):
         warnings_.append(f"lat0 {lat0:g}: the BTO arcs miss lat(t) at {int(np.sum(np.isnan(lon_s)))} series times")
@@ -774,7 +767,7 @@ def _make_run(*, lat0, lon0, bias, h_m, eph, origin, t0, grid, z, slope, trunc, 
         else:
             b, src = None, None
         lat = float(hsb["lat"][j])
-        lon = _east_crossing(t, b, lat, h_m, eph) if b is not None else None
+        lon = bto.arc_crossing(t, b, lat, h_m, eph=eph) if b is not None else None
         model = float(np.interp(t, series_t, lat_err_model))
         rows.append(
             {

@@ -41,11 +41,11 @@ def cmd_arcs(args) -> int:
         if hs.bto_us is None:
             continue
         for lat in args.lat:
-            lons = bto.arc_longitudes(hs.time_s, hs.bto_us, lat, h_m, eph=eph)
-            if args.branch == "east":
-                lons = [lo for lo in lons if _east_of_satellite(lo, hs.time_s, eph)]
-            elif args.branch == "west":
-                lons = [lo for lo in lons if not _east_of_satellite(lo, hs.time_s, eph)]
+            if args.branch == "both":
+                lons = bto.arc_longitudes(hs.time_s, hs.bto_us, lat, h_m, eph=eph)
+            else:
+                lon = bto.arc_crossing(hs.time_s, hs.bto_us, lat, h_m, branch=args.branch, eph=eph)
+                lons = [] if lon is None else [lon]
             for lon in lons or [None]:
                 rows.append(
                     {
@@ -73,13 +73,6 @@ def cmd_arcs(args) -> int:
             cells.append("/".join(f"{v:.3f}" for v in vals) if vals else "—")
         print(f"{arc if arc is not None else '':>3} {t:<24} {b:>7.0f} " + " ".join(f"{c:>10}" for c in cells))
     return 0
-
-
-def _east_of_satellite(lon: float, t_s: float, eph) -> bool:
-    from ..models.bto import subsatellite_point
-
-    _, lon_sub = subsatellite_point(t_s, eph=eph)
-    return ((lon - float(lon_sub) + 540.0) % 360.0) - 180.0 >= 0.0
 
 
 # ------------------------------------------------------------------------------------ the parser

@@ -90,6 +90,36 @@ def arc_longitudes(
     return sorted(out)
 
 
+def east_of_satellite(lon_deg: float, t_s: float, *, eph=None) -> bool:
+    """True when ``lon_deg`` lies east of (or on) the sub-satellite meridian at ``t_s``: the Indian Ocean side of
+    the arcs, where the flight ended."""
+    _, lon_sub = subsatellite_point(float(t_s), eph=eph)
+    return ((lon_deg - float(lon_sub) + 540.0) % 360.0) - 180.0 >= 0.0
+
+
+def arc_crossing(
+    t_s: float,
+    bto_us_value: float,
+    lat_deg: float,
+    h_m: float = 0.0,
+    *,
+    branch: str = "east",
+    bias_us: float = BTO_BIAS_US,
+    eph=None,
+) -> float | None:
+    """The longitude (deg) where the arc of a BTO crosses the parallel ``lat_deg`` on one side of the satellite:
+    ``branch="east"`` (the Indian Ocean side) or ``"west"``; None when the arc does not reach that latitude
+    there.  Numeric."""
+    if branch not in ("east", "west"):
+        raise ValueError(f"branch must be 'east' or 'west', not {branch!r}")
+    lons = [
+        lon
+        for lon in arc_longitudes(t_s, bto_us_value, lat_deg, h_m, bias_us=bias_us, eph=eph)
+        if east_of_satellite(lon, t_s, eph=eph) == (branch == "east")
+    ]
+    return (lons[-1] if branch == "east" else lons[0]) if lons else None
+
+
 def arc_distance_m(
     t_s,
     bto_us_value,

@@ -34,6 +34,7 @@ from ..core.errors import SolveError
 from ..models import aircraft, bfo, bto
 from ..models.atmosphere import fl_to_m
 from ..models.dynamics import FlightModel
+from ..models.integrate import rk4
 
 IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -113,19 +114,6 @@ class _FastSymbolicWeather:
 
     def __getattr__(self, name):
         return getattr(self._grid, name)
-
-
-def rk4(f, t0, x0, h, n: int):
-    """``n`` classical Runge-Kutta steps of size ``h`` for dx/dt = f(t, x) (both backends)."""
-    x, t = x0, t0
-    for _ in range(n):
-        k1 = f(t, x)
-        k2 = f(t + 0.5 * h, [xi + 0.5 * h * ki for xi, ki in zip(x, k1, strict=True)])
-        k3 = f(t + 0.5 * h, [xi + 0.5 * h * ki for xi, ki in zip(x, k2, strict=True)])
-        k4 = f(t + h, [xi + h * ki for xi, ki in zip(x, k3, strict=True)])
-        x = [xi + h / 6.0 * (a + 2 * b + 2 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
-        t = t + h
-    return x
 
 
 def time_grid(events_s, max_interval_s: float) -> tuple[np.ndarray, list[int]]:

@@ -189,15 +189,10 @@ def bto_arcs(alt_ft_by_name: dict[str, float] | None = None, default_alt_ft: flo
             continue
         alt = (alt_ft_by_name or {}).get(hs.name, default_alt_ft)
         h_m = _num(alt) * FT_M if alt is not None and math.isfinite(_num(alt)) else default_alt_ft * FT_M
-        _, lon_sub = bto.subsatellite_point(hs.time_s)
         lons = []
         for lat in lats:
-            east = [
-                lo
-                for lo in bto.arc_longitudes(hs.time_s, hs.bto_us, float(lat), h_m)
-                if ((lo - float(lon_sub) + 540.0) % 360.0) - 180.0 >= 0.0
-            ]
-            lons.append(east[-1] if east else np.nan)
+            lon = bto.arc_crossing(hs.time_s, hs.bto_us, float(lat), h_m)
+            lons.append(np.nan if lon is None else lon)
         label = f"arc {hs.arc}" if hs.arc is not None else hs.name
         out.append((label, np.asarray(lons), lats))
     return out

@@ -5,7 +5,7 @@ The baseline the NLP is measured against (``mh370nlp sweep --method grid``): the
 
 * the rates are :meth:`FlightModel.rates <mh370nlp.dynamics.FlightModel.rates>` called with NumPy arrays of
   shape ``(n,)`` -- one trajectory per element -- where the NLP passes CasADi symbols;
-* the integrator is :func:`mh370nlp.transcription.rk4` over the node times and step sizes of the
+* the integrator is :func:`mh370nlp.models.integrate.rk4` over the node times and step sizes of the
   :class:`~mh370nlp.transcription.TrajectoryNLP` built for the problem (``t_nodes``, ``_h``,
   ``steps_per_interval``): a grid point's node states are the NLP's forward simulation of that point;
 * the start state is the NLP's (:meth:`TrajectoryNLP.start_state`: fuel from the 17:07 -> 18:22 bookkeeping
@@ -52,7 +52,8 @@ from ..core.errors import Mh370Error
 from ..inputs.problem import PARAMS, Problem
 from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl
 from ..models.bto import arc_distance_m
-from ..nlp.transcription import NlpResult, rk4
+from ..models.integrate import rk4
+from ..nlp.transcription import NlpResult
 from ..weather.grid import WeatherGrid
 
 AXIS_NAMES = PARAMS  # ("ttt_min", "tk_deg", "speed", "fl"): the axis order of the 4-D grid and its flat index

@@ -317,19 +317,19 @@ def endpoint_spread(
 
 
 def _arc_line(a: float, b: float, bto_us: float, h_m: float, bias: float, eph, lon_ref: float):
-    """(lat, lon) points of the 7th arc from latitude ``a`` to ``b`` (every 0.1 deg at most), on the branch
-    nearest ``lon_ref``."""
+    """(lat, lon) points of the 7th arc from latitude ``a`` to ``b`` (every 0.1 deg at most), on the side of the
+    satellite where ``lon_ref`` lies."""
     from ..core.constants import T7_S
     from ..models import bto
 
     a, b = max(a, -89.0), min(b, 89.0)
     n = max(9, int(math.ceil((b - a) / 0.1)) + 1)
+    branch = "east" if bto.east_of_satellite(lon_ref, T7_S, eph=eph) else "west"
     line = []
     for i in range(n):
         lat = a + (b - a) * i / (n - 1)
-        lons = bto.arc_longitudes(T7_S, bto_us, lat, h_m, bias_us=bias, eph=eph)
-        if lons:
-            lon = min(lons, key=lambda v: abs(((v - lon_ref + 540.0) % 360.0) - 180.0))
+        lon = bto.arc_crossing(T7_S, bto_us, lat, h_m, branch=branch, bias_us=bias, eph=eph)
+        if lon is not None:
             line.append((lat, lon))
     return line
 
