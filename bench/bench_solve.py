@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mh370nlp.inputs.problem import load_problem
-from mh370nlp.nlp.solver import Solver
+from mh370nlp.nlp.solver import Solver, transcription_options
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,10 +32,8 @@ def starts(n: int, seed: int = 0):
 def run(problem, hessian: str, n: int, jacobian: str):
     prob = replace(problem, solver={**problem.solver, "hessian": hessian})
     t = time.perf_counter()
-    solver = Solver(prob, fl_fixed=390.0)
-    if jacobian != "blocks":
-        solver.nlp.opt = replace(solver.nlp.opt, jacobian=jacobian)
-        solver.nlp._build_nlp()
+    options = replace(transcription_options(prob), jacobian=jacobian)
+    solver = Solver(prob, fl_fixed=390.0, options=options)
     build = time.perf_counter() - t
     times, iters, eps, ok = [], [], [], 0
     for st in starts(n):

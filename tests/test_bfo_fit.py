@@ -8,6 +8,7 @@ import pytest
 
 from mh370nlp.models import bfo, bto
 from mh370nlp.nlp.solver import Solver
+from mh370nlp.nlp.trajectory import Trajectory
 
 from .conftest import write_handshakes
 
@@ -42,15 +43,13 @@ def test_joint_fit_recovers_bias_and_parameters(problem, grid, tmp_path):
     truth = {"ttt_min": 12.0, "tk_deg": 186.5, "speed": 0.83, "fl": 390.0}
     bias_true = 155.0
     s0 = Solver(problem, grid, fl_fixed=390.0)
-    X = s0.nlp.simulate([truth[k] for k in ("ttt_min", "tk_deg", "speed", "fl")])
+    traj = Trajectory(s0.nlp, s0.nlp.evaluate([truth[k] for k in ("ttt_min", "tk_deg", "speed", "fl")]))
     h = 390 * 30.48
     synth = {}
     table = s0.table
     for name in ("arc2", "arc3", "arc4", "arc5", "call2314", "arc6", "arc7"):
         hs = table.by_name(name)
-        x = s0._state_at(
-            type("R", (), {"nodes_t_s": s0.nlp.t_nodes, "nodes_x": X})(), [truth[k] for k in truth], hs.time_s
-        )
+        x = traj.state_at(hs.time_s)
         fd = s0.model.flight_data(hs.time_s, list(x), [truth[k] for k in truth], grid)
         b = float(bto.bto_us_geodetic(hs.time_s, x[0], x[1], h)) if hs.bto_us is not None else None
         f = float(

@@ -93,14 +93,16 @@ def test_fast_weather_lookup_equals_uvt(grid):
 
 
 # ------------------------------------------------------------------------------ (b) against the NLP
-def _nlp_epsilon(nlp, params):
-    X = nlp.simulate(params)
+def _nlp_epsilon(solver, params):
+    """The NLP's forward simulation of ``params`` and its arc distances, through the foundation's function."""
+    X = solver.nlp.simulate(params)
     h = fl_to_m(params[3])
+    prob = solver.problem
     d = [
-        float(bto.arc_distance_m(o.time_s, o.bto_us, X[0, k], X[1, k], h, eph=nlp.eph, bias_us=nlp.bto_bias_us))
+        float(bto.arc_distance_m(o.time_s, o.bto_us, X[0, k], X[1, k], h, eph=prob.ephemeris, bias_us=prob.bto_bias_us))
         / 1000.0
-        for o, k in zip(nlp.obs, nlp.obs_node, strict=True)
-        if o.use_bto
+        for o, k in zip(solver.setup.observations, solver.setup.time_grid.obs_node, strict=True)
+        if o.fits_bto
     ]
     return X, np.array(d)
 
@@ -109,8 +111,8 @@ def _nlp_epsilon(nlp, params):
 def test_grid_epsilon_equals_nlp_simulation(problem, grid, evaluator):
     pts = np.array(POINTS)
     res = evaluate_points(problem, grid, dict(zip(AXIS_NAMES, pts.T, strict=True)), evaluator=evaluator)
-    nodes = evaluator.t_nodes
-    solvers = {390.0: evaluator.solver}  # built without fl_fixed: the problem's FL, 390
+    nodes = evaluator.time_grid.nodes_s
+    solvers = {}
     for i, params in enumerate(pts):
         t_turn = problem.t0_s + 60.0 * params[0]
         if i in (1, 2, 4):
@@ -118,7 +120,7 @@ def test_grid_epsilon_equals_nlp_simulation(problem, grid, evaluator):
         fl = float(params[3])
         if fl not in solvers:
             solvers[fl] = Solver(problem, grid, fl_fixed=fl)
-        X, d = _nlp_epsilon(solvers[fl].nlp, params)
+        X, d = _nlp_epsilon(solvers[fl], params)
         assert abs(res.epsilon_km[i] - np.sqrt(np.sum(d * d))) < 0.1
         np.testing.assert_allclose(res.d_km[i], d, atol=1e-6)  # km; in fact ~1e-11
         k = evaluator.obs_node

@@ -43,7 +43,7 @@ def test_a_shooting_matches_solve_ivp(solved, grid):
     solver, sol = solved
     res_p = [sol.parameters["ttt_min"], sol.parameters["tk_unwrapped_deg"], sol.parameters["mach"], 390.0]
     model = solver.model
-    x0 = [float(v) for v in solver.nlp._start_state_numeric(res_p)]
+    x0 = [float(v) for v in solver.nlp.start_state_numeric(res_p)]
 
     def f(t, x):
         return [float(v) for v in model.rates(t, list(x), res_p, grid)]
@@ -114,7 +114,7 @@ def test_d_twin_experiment(problem, grid, tmp_path):
     X = solver0.nlp.simulate([truth[k] for k in ("ttt_min", "tk_deg", "speed", "fl")])
     h = 390 * 100 * 0.3048
     synth = {}
-    for o, k in zip(solver0.nlp.obs, solver0.nlp.obs_node, strict=True):
+    for o, k in zip(solver0.setup.observations, solver0.setup.time_grid.obs_node, strict=True):
         synth[o.name] = float(bto.bto_us_geodetic(o.time_s, X[0, k], X[1, k], h))
     out = write_handshakes(tmp_path / "synthetic.csv", {n: {"bto_us": v} for n, v in synth.items()})
     twin = replace(problem, handshakes_path=str(out))

@@ -57,6 +57,8 @@ class FlightModel:
     """Structural choices of the hypothesis (fixed when the NLP is built)."""
 
     t_radar_s: float
+    lat0_deg: float = 6.604166667  # the last radar fix, N 6 deg 36' 15"
+    lon0_deg: float = 96.553888889  # E 96 deg 33' 14"
     track0_deg: float = 291.0
     bank_deg: float = 25.0
     speed_mode: str = "mach"  # "mach" | "tas"
@@ -91,6 +93,16 @@ class FlightModel:
         s = ops.sigmoid((t_s - t_turn) / self.turn_tau_s)
         r = ops.tanh((track_deg - tk_deg) / self.turn_delta_deg)
         return s, r
+
+    # ------------------------------------------------------------------------------------ start
+    def start_state(self, p, weather):
+        """The state at the radar fix (both backends): its fuel from the 17:07 -> 18:22 bookkeeping, which
+        depends on the cruise FL and speed."""
+        ttt, tk, speed, fl = p
+        _, _, _, tas, _ = self.air(self.t_radar_s, self.lat0_deg, self.lon0_deg, speed, fl, weather)
+        fuel = aircraft.fuel_bookkeeping(fl, tas, t_radar_s=self.t_radar_s).fuel_1822_kg
+        zero = 0.0 * ttt
+        return [self.lat0_deg + zero, self.lon0_deg + zero, self.track0_deg + zero, fuel / 1000.0]
 
     # ------------------------------------------------------------------------------------ rates
     def rates(self, t_s, x, p, weather):

@@ -50,10 +50,9 @@ import numpy as np
 from ..core.constants import KT_M_S
 from ..core.errors import Mh370Error
 from ..inputs.problem import PARAMS, Problem
-from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl
-from ..models.bto import arc_distance_m
+from ..models.atmosphere import isa_pressure_hpa_from_fl
 from ..models.integrate import rk4
-from ..nlp.transcription import NlpResult
+from ..nlp.solver import open_problem_weather
 from ..weather.grid import WeatherGrid
 
 AXIS_NAMES = PARAMS  # ("ttt_min", "tk_deg", "speed", "fl"): the axis order of the 4-D grid and its flat index
@@ -193,12 +192,13 @@ class _ChunkWeather:
 class GridEvaluator:
     """The forward model of one problem in one weather field, for many trajectories at once.
 
-    Builds a :class:`~mh370nlp.fit.Solver` once (about 1.5 s), only to read its transcription -- the time grid,
-    the RK4 step sizes, the fitted observations and their nodes, the start state -- then integrates in NumPy.
+    It integrates in NumPy on the problem's :class:`~mh370nlp.nlp.timegrid.TimeGrid` (the NLP's nodes and RK4
+    steps), from the flight model's start state, and measures epsilon with the NLP's residuals
+    (:class:`~mh370nlp.nlp.solver.FitSetup`); no NLP is built.
     """
 
     def __init__(self, problem: Problem, weather: WeatherGrid, *, weather_eval: str = "fast"):
-        from ..nlp.solver import Solver
+        from ..nlp.solver import FitSetup
 
         if weather_eval not in WEATHER_EVALS:
             raise ValueError(f"weather_eval must be one of {WEATHER_EVALS}, not {weather_eval!r}")
@@ -206,25 +206,21 @@ class GridEvaluator:
         self.problem = problem
         self.weather = weather
         self.weather_eval = weather_eval
-        self.solver = Solver(problem, weather)
-        nlp = self.solver.nlp
-        self.nlp = nlp
-        self.model = nlp.model
-        self.t_nodes = np.asarray(nlp.t_nodes, dtype=float)
-        self.h = np.asarray(nlp._h, dtype=float)
-        self.nsub = int(nlp.opt.steps_per_interval)
-        # epsilon is over the arcs the NLP fits by BTO (a BFO-only observation of "bto+bfo" has no arc)
-        fit = [(o, int(k)) for o, k in zip(nlp.obs, nlp.obs_node, strict=True) if _uses_bto(o)]
+        self.setup = FitSetup(problem)
+        self.model = self.setup.model
+        self.time_grid = self.setup.time_grid
+        # epsilon is over the arcs fitted by BTO (a BFO-only observation of "bto+bfo" has no arc)
+        fit = [(o, k) for o, k in zip(self.setup.observations, self.time_grid.obs_node, strict=True) if o.fits_bto]
         self.obs = [o for o, _ in fit]
         self.obs_node = [k for _, k in fit]
         self.arc_names = tuple(o.name for o in self.obs)
-        self.t7_s = float(nlp.t7_s)
+        self.t7_s = self.time_grid.t7_s
         self.flight_time_s = self.t7_s - float(self.model.t_radar_s)
         self.setup_s = time.perf_counter() - t
 
     @property
     def rk4_steps(self) -> int:
-        return (len(self.t_nodes) - 1) * self.nsub
+        return self.time_grid.rk4_steps
 
     def evaluate(self, ttt_min, tk_deg, speed, fl: float) -> dict[str, Any]:
         """Integrate the trajectories ``(ttt_min[i], tk_deg[i], speed[i], fl)`` (1-D arrays, one FL).
@@ -242,42 +238,38 @@ class GridEvaluator:
         p = [ttt, tk, spd, fl]
         p_hpa = float(isa_pressure_hpa_from_fl(fl))
         wx = _ChunkWeather(self.weather, n, p_hpa, self.weather_eval)
-        nlp, model = self.nlp, self.model
+        model = self.model
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            x0 = nlp._start_state_numeric(p)  # the NLP's start state (its weather, clamped)
-        wx.flag(model.t_radar_s, p_hpa, nlp.lat0, nlp.lon0)
+            x0 = model.start_state(p, wx.clamp)  # the NLP's start state (its weather, clamped)
+        wx.flag(model.t_radar_s, p_hpa, model.lat0_deg, model.lon0_deg)
         x = [np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for v in x0]
 
         def f(t, xs):
             return model.rates(t, xs, p, wx)
 
-        at_node = {k: i for i, k in enumerate(self.obs_node)}
-        states: list = [None] * len(self.obs)  # the state at each fitted node
-        if 0 in at_node:
-            states[at_node[0]] = x
-        nodes, h, nsub = self.t_nodes, self.h, self.nsub
+        obs_all, nodes_all = self.setup.observations, self.time_grid.obs_node
+        at_node: dict[int, list[int]] = {}
+        for i, k in enumerate(nodes_all):
+            at_node.setdefault(k, []).append(i)
+        states_all: list = [None] * len(obs_all)  # the state at each observation's node
+        for i in at_node.get(0, []):
+            states_all[i] = x
+        nodes, h, nsub = self.time_grid.nodes_s, self.time_grid.step_s, self.time_grid.steps_per_interval
         for k in range(len(nodes) - 1):
             x = rk4(f, nodes[k], x, h[k], nsub)  # returns new arrays: earlier states stay valid
-            i = at_node.get(k + 1)
-            if i is not None:
-                states[i] = x
+            for i in at_node.get(k + 1, []):
+                states_all[i] = x
         fuel7 = x[3]
         burn7 = -f(self.t7_s, x)[3]  # t/s at the t7 state
-        h_m = fl_to_m(fl)
+        states = [s for o, s in zip(obs_all, states_all, strict=True) if o.fits_bto]
         lat = np.stack([s[0] for s in states], axis=1)
         lon = np.stack([s[1] for s in states], axis=1)
         gs = np.stack(
             [model.flight_data(o.time_s, s, p, wx)["gs_m_s"] / KT_M_S for o, s in zip(self.obs, states, strict=True)],
             axis=1,
         )
-        d = np.stack(
-            [
-                arc_distance_m(o.time_s, o.bto_us, s[0], s[1], h_m, eph=nlp.eph, bias_us=nlp.bto_bias_us) / 1000.0
-                for o, s in zip(self.obs, states, strict=True)
-            ],
-            axis=1,
-        )
+        d = np.stack(self.setup.residuals.arc_distances_km(states_all, p), axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
             err_s = fuel7 / burn7
         return {
@@ -395,13 +387,12 @@ class GridResult:
     def solutions(self, problem: Problem, weather, threshold_km: float = 25.0, limit: int | None = None) -> list:
         """Full :class:`~mh370nlp.solution.Solution` objects of the consistent points, best first.
 
-        One :class:`~mh370nlp.fit.Solver` per FL (``fl_fixed``); each point's :class:`NlpResult` is the NLP's
-        own forward simulation (``solver.nlp.simulate``, ``glide_from``) with status ``"grid-evaluation"``,
-        turned into a Solution by ``solver._solution`` (handshakes, exact fuel error, end point E, epsilon
-        without winds).  ``limit`` keeps the best ``limit`` points."""
+        One :class:`~mh370nlp.nlp.solver.Solver` per FL (``fl_fixed``); each point is the NLP's own forward
+        simulation (:meth:`Solver.evaluate`) with status ``"grid-evaluation"`` (handshakes, exact fuel error, end
+        point E, epsilon without winds).  ``limit`` keeps the best ``limit`` points."""
         from ..nlp.solver import Solver
 
-        weather = _open_weather(problem, weather)
+        weather = open_problem_weather(problem, weather)
         idx = np.flatnonzero(self.consistent(threshold_km))
         idx = idx[np.argsort(self.epsilon_km[idx], kind="stable")]
         if limit is not None:
@@ -414,11 +405,11 @@ class GridResult:
             solver = solvers.get(key)
             if solver is None:
                 solver = Solver(problem, weather, fl_fixed=key)
-                names = tuple(o.name for o in solver.nlp.obs if _uses_bto(o))
+                names = tuple(o.name for o in solver.setup.bto_observations)
                 if names != tuple(self.arc_names):
                     raise Mh370Error(f"the problem fits {names}, the grid was evaluated at {tuple(self.arc_names)}")
                 solvers[key] = solver
-            out.append(solution_at(solver, params))
+            out.append(solver.evaluate(params, status="grid-evaluation"))
         return out
 
     # ---------------------------------------------------------------------------------- files
@@ -451,43 +442,6 @@ class GridResult:
         wall = float(meta.pop("wall_time_s"))
         speed_key = str(meta.pop("speed_key"))
         return cls(**arrays, arc_names=arc_names, wall_time_s=wall, axes=axes, speed_key=speed_key, meta=meta)
-
-
-def _uses_bto(o) -> bool:
-    return bool(getattr(o, "use_bto", True)) and o.bto_us is not None
-
-
-def solution_at(solver, params) -> Any:
-    """The :class:`~mh370nlp.solution.Solution` of a forward simulation of ``params`` (ttt_min, tk_deg, speed,
-    fl) by ``solver``'s NLP, without optimisation (status ``"grid-evaluation"``, 0 iterations)."""
-    nlp = solver.nlp
-    p = np.asarray(params, dtype=float)
-    t = time.perf_counter()
-    X = nlp.simulate(p)
-    G = nlp.glide_from(X[:, -1], p)
-    bias = float(nlp.bfo_bias_prior_hz)  # a grid point does not estimate the BFO bias: its prior
-    w = np.concatenate([p, X.T.ravel(), G.T.ravel(), [bias]])  # the NLP's decision vector
-    if w.size != nlp._nw:
-        raise Mh370Error(f"grid point: decision vector of {w.size} numbers, the NLP has {nlp._nw}")
-    r = np.asarray(nlp._residual_fn(w)).ravel()
-    objective = float(r @ r)
-    if nlp.fuel_mode == "soft":
-        objective += nlp.fuel_weight * float(X[3, -1]) ** 2
-    res = NlpResult(
-        success=True,
-        status="grid-evaluation",
-        iterations=0,
-        wall_time_s=time.perf_counter() - t,
-        objective=objective,
-        params=p,
-        nodes_t_s=np.asarray(nlp.t_nodes, dtype=float).copy(),
-        nodes_x=X,
-        glide_t_s=np.asarray(nlp.t_glide, dtype=float).copy(),
-        glide_x=G,
-        start=dict(zip(AXIS_NAMES, (float(v) for v in p), strict=True)),
-        bfo_bias_hz=bias,
-    )
-    return solver._solution(res)
 
 
 # ---------------------------------------------------------------------------------------- searches
@@ -551,7 +505,7 @@ def evaluate_points(
     """The forward model at arbitrary points ``{"ttt_min": [...], "tk_deg": [...], "speed": [...], "fl": [...]}``
     (a point set, not a grid: no ``axes``).  ``evaluator`` re-uses a built :class:`GridEvaluator`."""
     t_wall = time.perf_counter()
-    weather = _open_weather(problem, weather) if evaluator is None else evaluator.weather
+    weather = open_problem_weather(problem, weather) if evaluator is None else evaluator.weather
     ev = evaluator or GridEvaluator(problem, weather, weather_eval=weather_eval)
     cols = {k: np.atleast_1d(np.asarray(points[k], dtype=float)).ravel() for k in AXIS_NAMES}
     n = cols["ttt_min"].size
@@ -631,13 +585,3 @@ def _init_worker(problem: Problem, weather_fields: dict[str, Any], weather_eval:
 
 def _evaluate_chunk(fl, ttt, tk, speed):
     return _WORKER_EVALUATOR.evaluate(ttt, tk, speed, fl)
-
-
-def _open_weather(problem: Problem, weather) -> WeatherGrid:
-    if isinstance(weather, WeatherGrid):
-        return weather
-    from ..inputs.problem import resolve_weather_path
-    from ..weather.grid import open_weather
-
-    path = resolve_weather_path(problem, None if weather is None else str(weather))
-    return open_weather(path, method=problem.weather_method, out_of_domain=problem.weather_out_of_domain)

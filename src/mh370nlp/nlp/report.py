@@ -1,0 +1,327 @@
+"""From the numbers of one run to a :class:`~mh370nlp.results.solution.Solution`: small functions, one section each.
+
+:func:`build_solution` checks the solved path against the weather grid's domain, predicts every handshake
+(:func:`handshake_fits`), and assembles the sections of the solution document: parameters, fuel, end point,
+trajectory, solver.  Everything is computed from a :class:`~mh370nlp.nlp.trajectory.Trajectory`, i.e. with the
+transcription's own integrators.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .. import __version__
+from ..core.constants import FT_M, KT_M_S
+from ..core.errors import WeatherDomainError
+from ..core.timebase import format_utc
+from ..models import aircraft, bfo, bto, geodesy
+from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl, isa_temperature_k, speed_of_sound_m_s
+from ..results.io import json_safe
+from ..results.solution import HandshakeFit, Solution
+from .trajectory import Trajectory
+
+OUTSIDE_WEATHER = "trajectory leaves the weather grid"
+
+
+@dataclass(frozen=True)
+class FitContext:
+    """What a report needs beside the run: the problem, the handshake table, which handshakes were fitted,
+    the weather and the sha256 of every input."""
+
+    problem: object
+    table: object
+    bto_names: frozenset[str]
+    bfo_names: frozenset[str]
+    bfo_rms_names: frozenset[str]
+    weather: object
+    inputs_sha256: dict[str, str]
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Position and motion of the aircraft at one handshake."""
+
+    lat_deg: float
+    lon_deg: float
+    h_m: float
+    ve_m_s: float
+    vn_m_s: float
+    vu_m_s: float
+    gs_m_s: float
+    tas_m_s: float
+    heading_deg: float
+    track_deg: float
+    mach: float
+    fuel_kg: float
+    phase: str
+
+
+# ---------------------------------------------------------------------------------- kinematics
+def cruise_kinematics(traj: Trajectory, t_s: float, weather) -> Kinematics:
+    x = traj.state_at(t_s)
+    fd = traj.nlp.model.flight_data(t_s, list(x), list(traj.params), weather)
+    return Kinematics(float(x[0]), float(x[1]), fl_to_m(float(traj.params[3])), float(fd["ve_m_s"]),
+                      float(fd["vn_m_s"]), 0.0, float(fd["gs_m_s"]), float(fd["tas_m_s"]), float(fd["heading_deg"]),
+                      float(x[2]), float(fd["mach"]), 1000.0 * float(x[3]), "cruise")  # fmt: skip
+
+
+def glide_kinematics(traj: Trajectory, t_s: float, weather) -> Kinematics:
+    """Velocity and air data during the glide (for BFO predictions after t7)."""
+    g = traj.glide_at(t_s)
+    q = traj.glide_q
+    dlat, dlon, dh = (float(v) for v in traj.nlp.model.glide_rates(t_s, list(g), list(q), weather))
+    lat, lon, h = (float(v) for v in g)
+    vn = math.radians(dlat) * (float(geodesy.meridian_radius_m(lat)) + h)
+    ve = math.radians(dlon) * (float(geodesy.prime_vertical_radius_m(lat)) + h) * math.cos(math.radians(lat))
+    hc = max(h, 0.0)
+    tas = float(aircraft.glide_tas_m_s(q[2], aircraft.glide_isa_density(hc)))
+    mach = tas / float(speed_of_sound_m_s(isa_temperature_k(hc)))
+    heading = float(q[0] + q[1] * (t_s - q[3]))
+    return Kinematics(lat, lon, h, ve, vn, dh, math.hypot(ve, vn), tas, heading, math.degrees(math.atan2(ve, vn)),
+                      mach, 0.0, "glide")  # fmt: skip
+
+
+def kinematics_at(traj: Trajectory, t_s: float, weather) -> Kinematics:
+    if t_s <= traj.t7_s + 1e-6:
+        return cruise_kinematics(traj, t_s, weather)
+    return glide_kinematics(traj, t_s, weather)
+
+
+# ---------------------------------------------------------------------------------- handshakes
+def handshake_fit(ctx: FitContext, hs, k: Kinematics, bias_hz: float) -> HandshakeFit:
+    """The model at one handshake: position, motion, BTO/BFO predictions, residuals and arc distance."""
+    prob = ctx.problem
+    pos = geodesy.geodetic_to_ecef(k.lat_deg, k.lon_deg, k.h_m)
+    bto_pred = float(bto.bto_us(hs.time_s, pos, eph=prob.ephemeris, bias_us=prob.bto_bias_us))
+    d_km = None
+    if hs.bto_us is not None:
+        d_m = bto.arc_distance_m(hs.time_s, hs.bto_us, k.lat_deg, k.lon_deg, k.h_m, eph=prob.ephemeris,
+                                 bias_us=prob.bto_bias_us)  # fmt: skip
+        d_km = float(d_m) / 1000.0
+    bfo_pred = float(bfo.bfo_hz(hs.time_s, k.lat_deg, k.lon_deg, k.h_m, k.ve_m_s, k.vn_m_s, k.vu_m_s, bias_hz=bias_hz,
+                                eph=prob.ephemeris))  # fmt: skip
+    return HandshakeFit(
+        name=hs.name,
+        time_utc=hs.time_utc,
+        arc=hs.arc,
+        used_in_fit=hs.name in ctx.bto_names or hs.name in ctx.bfo_names,
+        lat_deg=k.lat_deg,
+        lon_deg=k.lon_deg,
+        alt_ft=k.h_m / FT_M,
+        gs_kt=k.gs_m_s / KT_M_S,
+        tas_kt=k.tas_m_s / KT_M_S,
+        mach=k.mach,
+        heading_deg=float(np.mod(k.heading_deg, 360.0)),
+        track_deg=float(np.mod(k.track_deg, 360.0)),
+        vertical_speed_ft_min=k.vu_m_s / FT_M * 60.0,
+        fuel_kg=k.fuel_kg,
+        bto_obs_us=hs.bto_us,
+        bto_pred_us=bto_pred,
+        bto_residual_us=None if hs.bto_us is None else bto_pred - hs.bto_us,
+        arc_distance_km=d_km,
+        bfo_obs_hz=hs.bfo_hz,
+        bfo_pred_hz=bfo_pred,
+        bfo_residual_hz=None if hs.bfo_hz is None else bfo_pred - hs.bfo_hz,
+        phase=k.phase,
+    )
+
+
+def handshake_fits(ctx: FitContext, traj: Trajectory, weather) -> list[HandshakeFit]:
+    """Every handshake of the table from the start to the end of the glide."""
+    prob = ctx.problem
+    t_end = traj.t7_s + prob.glide_duration_s
+    return [
+        handshake_fit(ctx, hs, kinematics_at(traj, hs.time_s, weather), traj.result.bfo_bias_hz)
+        for hs in ctx.table
+        if prob.t0_s <= hs.time_s <= t_end
+    ]
+
+
+def rms(values: Iterable[float]) -> float:
+    v = [x * x for x in values]
+    return math.sqrt(sum(v) / len(v)) if v else 0.0
+
+
+def epsilon_km(ctx: FitContext, fits: list[HandshakeFit]) -> float:
+    """sqrt(sum d_i^2) over the handshakes fitted by their BTO."""
+    d = [h.arc_distance_km for h in fits if h.name in ctx.bto_names and h.arc_distance_km is not None]
+    return math.sqrt(sum(v * v for v in d))
+
+
+def epsilon_no_wind_km(traj: Trajectory) -> float:
+    """epsilon of the same parameters with the winds switched off (temperature kept)."""
+    X = traj.calm_nodes()
+    nodes = traj.nlp.time_grid.obs_node
+    d = traj.nlp.residuals.arc_distances_km([X[:, k] for k in nodes], list(traj.params))
+    return math.sqrt(sum(float(v) ** 2 for v in d))
+
+
+# ---------------------------------------------------------------------------------- sections
+def parameters_section(ctx: FitContext, traj: Trajectory) -> dict:
+    prob, p = ctx.problem, traj.params
+    tk = float(p[1])
+    return {
+        "ttt_min": float(p[0]),
+        "tk_deg": float(np.mod(tk, 360.0)),
+        "tk_unwrapped_deg": tk,
+        "turn_direction": "left" if tk < prob.track0_deg else "right",
+        "turn_angle_deg": abs(prob.track0_deg - tk),
+        prob.speed_key: float(p[2]),
+        "fl": float(p[3]),
+        "fl_free": bool(prob.bounds["fl"].free),
+        "bank_deg": prob.bank_deg,
+        "track0_deg": prob.track0_deg,
+        "turn_start_utc": format_utc(prob.t0_s + 60.0 * float(p[0])),
+        "bfo_bias_hz": float(traj.result.bfo_bias_hz),
+        "bfo_bias_estimated": bool(ctx.bfo_names),
+    }
+
+
+def fuel_section(ctx: FitContext, traj: Trajectory) -> dict:
+    """Fuel at the radar fix and at t7, and the fuel error: predicted exhaustion minus t7 (negative: the tanks
+    run dry before t7), in s and in % of the flight time from the radar fix to t7."""
+    prob = ctx.problem
+    t_ex = traj.fuel_exhaustion_s() if traj.result.success else float("nan")
+    flight_time = traj.t7_s - prob.t0_s
+    err_s = t_ex - traj.t7_s
+    err_pct = 100.0 * err_s / flight_time
+    return json_safe(
+        {
+            "constraint": prob.fuel_constraint,
+            "fuel_at_radar_kg": 1000.0 * float(traj.nodes_x[3, 0]),
+            "fuel_at_t7_kg": 1000.0 * float(traj.x7[3]),
+            "exhaustion_utc": format_utc(t_ex) if math.isfinite(t_ex) else None,
+            "fuel_error_s": err_s,
+            "fuel_error_pct": err_pct,
+            "fuel_confirmed": bool(math.isfinite(err_pct) and abs(err_pct) <= prob.fuel_confirmed_pct),
+            "flight_time_s": flight_time,
+            "zero_fuel_mass_kg": aircraft.ZERO_FUEL_MASS_KG,
+        }
+    )
+
+
+def end_point_section(ctx: FitContext, traj: Trajectory) -> dict:
+    g = traj.glide_x[:, -1]
+    return {
+        "time_utc": format_utc(traj.glide_t_s[-1]),
+        "lat_deg": float(g[0]),
+        "lon_deg": float(g[1]),
+        "alt_ft": float(g[2]) / FT_M,
+        "glide_duration_s": ctx.problem.glide_duration_s,
+        "glide_heading_deg": float(np.mod(traj.glide_q[0], 360.0)),
+        "t7_lat_deg": float(traj.x7[0]),
+        "t7_lon_deg": float(traj.x7[1]),
+    }
+
+
+def glide_locus_section(ctx: FitContext, traj: Trajectory) -> list[dict]:
+    return [
+        {"turn_rate_deg_s": rate, "lat_deg": float(g[0]), "lon_deg": float(g[1]), "alt_ft": float(g[2]) / FT_M}
+        for rate, g in traj.glide_locus(ctx.problem.glide_locus_turn_rates_deg_s)
+    ]
+
+
+def trajectory_section(traj: Trajectory) -> list[dict]:
+    h_ft = fl_to_m(float(traj.params[3])) / FT_M
+    cruise = [
+        {"time_utc": format_utc(t), "lat_deg": float(x[0]), "lon_deg": float(x[1]), "alt_ft": h_ft,
+         "track_deg": float(np.mod(x[2], 360.0)), "fuel_kg": 1000.0 * float(x[3])}
+        for t, x in zip(traj.nodes_t_s, traj.nodes_x.T, strict=True)
+    ]  # fmt: skip
+    glide = [
+        {"time_utc": format_utc(t), "lat_deg": float(g[0]), "lon_deg": float(g[1]), "alt_ft": float(g[2]) / FT_M,
+         "track_deg": float(np.mod(traj.glide_q[0], 360.0)), "fuel_kg": 0.0}
+        for t, g in zip(traj.glide_t_s[1:], traj.glide_x.T[1:], strict=True)
+    ]  # fmt: skip
+    return cruise + glide
+
+
+def solver_section(traj: Trajectory) -> dict:
+    res, nlp = traj.result, traj.nlp
+    return {
+        "status": res.status,
+        "success": res.success,
+        "iterations": res.iterations,
+        "solve_time_s": res.wall_time_s,
+        "build_time_s": nlp.build_time_s,
+        "objective_value": res.objective,
+        "hessian": nlp.opt.hessian,
+        "shooting_intervals": nlp.time_grid.n_intervals,
+        "rk4_steps": nlp.time_grid.rk4_steps,
+        "max_step_s": nlp.time_grid.max_step_s,
+    }
+
+
+def problem_section(ctx: FitContext) -> dict:
+    prob = ctx.problem
+    return {
+        "name": prob.name,
+        "path": prob.path,
+        "sha256": prob.sha256,
+        "select": prob.select,
+        "ephemeris": prob.ephemeris,
+        "bto_bias_us": prob.bto_bias_us,
+        "bfo_bias_hz": prob.bfo_bias_hz,
+        "handshakes_sha256": ctx.inputs_sha256.get("handshakes", ""),
+    }
+
+
+def weather_section(ctx: FitContext) -> dict:
+    w = ctx.weather
+    return {"file": w.path.name, "sha256": w.sha256 or "", "method": w.method, "out_of_domain": w.out_of_domain}
+
+
+# ---------------------------------------------------------------------------------- assembly
+def check_domain(ctx: FitContext, traj: Trajectory) -> tuple[list[str], str | None]:
+    """(clamp warnings, failure) of the solved path against the weather grid (the graph clamps; the problem's
+    policy decides here)."""
+    t, x = traj.nodes_t_s, traj.nodes_x
+    p_hpa = float(isa_pressure_hpa_from_fl(float(traj.params[3])))
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ctx.weather.check_domain(t, np.full_like(t, p_hpa), x[0], x[1])
+    except WeatherDomainError as exc:
+        return [], f"{OUTSIDE_WEATHER} ({exc})"
+    return [str(c.message) for c in caught], None
+
+
+def build_solution(ctx: FitContext, traj: Trajectory) -> Solution:
+    """The :class:`Solution` of a run: every section computed from the trajectory."""
+    warn_list, failure = check_domain(ctx, traj)
+    if failure is not None:
+        traj.result = replace(traj.result, success=False, status=f"{traj.result.status}; {failure}")
+    res = traj.result
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        wc = ctx.weather.with_policy("clamp")
+        fits = handshake_fits(ctx, traj, wc)
+        eps_calm = epsilon_no_wind_km(traj)
+        fuel = fuel_section(ctx, traj)
+        locus = glide_locus_section(ctx, traj)
+    prob = ctx.problem
+    return Solution(
+        problem=problem_section(ctx),
+        weather=weather_section(ctx),
+        start={prob.param_key(k): float(v) for k, v in res.start.items()},
+        parameters=parameters_section(ctx, traj),
+        epsilon_km=epsilon_km(ctx, fits),
+        epsilon_no_wind_km=eps_calm,
+        bto_rms_us=rms(h.bto_residual_us for h in fits if h.name in ctx.bto_names),
+        bfo_rms_hz=rms(h.bfo_residual_hz for h in fits if h.name in ctx.bfo_rms_names),
+        objective=prob.objective,
+        handshakes=fits,
+        fuel=fuel,
+        end_point=end_point_section(ctx, traj),
+        glide_locus=locus,
+        trajectory=trajectory_section(traj),
+        solver=solver_section(traj),
+        success=res.success,
+        warnings=warn_list,
+        software={"mh370nlp": __version__},
+    )
