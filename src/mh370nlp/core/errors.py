@@ -1,8 +1,9 @@
 """User-facing errors.
 
 Everything a user can cause (a bad file, a wrong unit, a time outside the ephemeris or the weather) raises a
-subclass of :class:`Mh370Error`.  The CLI prints ``str(error)`` on one line and exits non-zero; it never shows a
-traceback for these.
+subclass of :class:`Mh370Error`, whose message is one line that starts with the key, option or file at fault.
+The CLI prints it as ``mh370nlp: error: <message>`` and exits with status 2; it never shows a traceback for
+these.
 """
 
 from __future__ import annotations
@@ -36,13 +37,16 @@ class WeatherDomainError(DomainError):
 
 
 class ProblemFileError(Mh370Error):
-    """A problem file has an unknown key, a wrong type or unit, inverted bounds, or an impossible time."""
+    """A problem file has an unknown key, a wrong type or unit, a value out of range, or an impossible time.
 
-    def __init__(self, path: str | Path, key: str, fault: str):
+    The message is one line, ``<key>: <fault> (<file>)``; a fault of the file itself (missing, empty, not
+    TOML) has no key and reads ``<file>: <fault>``."""
+
+    def __init__(self, path: str | Path, key: str | None, fault: str):
         self.path = str(path)
         self.key = key
-        self.fault = fault
-        super().__init__(f"{self.path}: {key}: {fault}")
+        self.fault = " ".join(str(fault).split())  # one line, whatever a library's message held
+        super().__init__(f"{key}: {self.fault} ({self.path})" if key else f"{self.path}: {self.fault}")
 
 
 class SolveError(Mh370Error):

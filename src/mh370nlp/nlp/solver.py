@@ -21,7 +21,8 @@ from ..core.constants import FT_M, KT_M_S, T7_S
 from ..core.errors import Mh370Error, SolveError, WeatherDomainError
 from ..core.timebase import format_utc
 from ..inputs.handshakes import load_handshakes
-from ..inputs.problem import PARAMS, Problem, check_against_weather, resolve_weather_path
+from ..inputs.problem import Problem, check_against_weather, resolve_weather_path
+from ..inputs.start import parse_start
 from ..models import aircraft, bfo, bto
 from ..models.atmosphere import fl_to_m
 from ..models.dynamics import FlightModel
@@ -39,37 +40,6 @@ def flight_model(problem: Problem) -> FlightModel:
         turn_tau_s=problem.roll_in_s,
         turn_delta_deg=problem.roll_out_deg,
     )
-
-
-def parse_start(text: str | dict | None, problem: Problem) -> dict[str, float]:
-    """A start like ``ttt=10,tk=189,fl=400,mach=0.87`` (short or full names) merged over the defaults."""
-    start = problem.default_start()
-    if text is None:
-        return start
-    items = text.items() if isinstance(text, dict) else (kv.split("=", 1) for kv in text.split(",") if kv.strip())
-    aliases = {
-        "ttt": "ttt_min", "ttt_min": "ttt_min", "tk": "tk_deg", "tk_deg": "tk_deg", "fl": "fl",
-        problem.speed_key: "speed", "speed": "speed", ("mach" if problem.speed_mode == "mach" else "tas"): "speed",
-    }  # fmt: skip
-    for kv in items:
-        if isinstance(kv, list | tuple) and len(kv) == 2:
-            k, v = kv
-        else:
-            raise Mh370Error(f"--start: expected name=value pairs, got {kv!r}")
-        k = str(k).strip().lower()
-        if k not in aliases:
-            raise Mh370Error(f"--start: unknown parameter {k!r} (use ttt, tk, {problem.speed_key}, fl)")
-        try:
-            start[aliases[k]] = float(v)
-        except ValueError:
-            raise Mh370Error(f"--start: {k}={v!r} is not a number") from None
-    for k in PARAMS:
-        b = problem.bounds[k]
-        if b.free and not b.lower <= start[k] <= b.upper:
-            raise Mh370Error(
-                f"--start: {problem.param_key(k)}={start[k]:g} outside its bounds [{b.lower:g}, {b.upper:g}]"
-            )
-    return start
 
 
 def sha256_file(path: str | Path) -> str:

@@ -30,7 +30,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..core.constants import BFO_BIAS_HZ
 from ..core.errors import SolveError
+from ..inputs.model import Solver as SolverDefaults
 from ..models import aircraft, bfo, bto
 from ..models.atmosphere import fl_to_m
 from ..models.dynamics import FlightModel
@@ -54,12 +56,13 @@ class Observation:
 
 @dataclass(frozen=True)
 class TranscriptionOptions:
-    max_step_s: float = 10.0
-    steps_per_interval: int = 20
+    # the options a problem file sets default to its [solver] defaults (declared once, in inputs.model)
+    max_step_s: float = SolverDefaults.model_fields["max_step_s"].default
+    steps_per_interval: int = SolverDefaults.model_fields["steps_per_interval"].default
     glide_steps: int = 27
-    hessian: str = "limited-memory"  # "limited-memory" | "exact"
-    max_iter: int = 300
-    tol: float = 1e-8
+    hessian: str = SolverDefaults.model_fields["hessian"].default  # "gauss-newton" | "limited-memory" | "exact"
+    max_iter: int = SolverDefaults.model_fields["max_iter"].default
+    tol: float = SolverDefaults.model_fields["tol"].default
     acceptable_tol: float = 1e-5
     print_level: int = 0
     linear_solver: str = "mumps"
@@ -86,7 +89,7 @@ class NlpResult:
     glide_t_s: np.ndarray
     glide_x: np.ndarray  # (3, Ng+1)
     start: dict = field(default_factory=dict)
-    bfo_bias_hz: float = 150.0
+    bfo_bias_hz: float = BFO_BIAS_HZ
 
 
 class _FastSymbolicWeather:
@@ -160,7 +163,7 @@ class TrajectoryNLP:
         lon0_deg: float,
         eph="table4",
         bto_bias_us: float = bto.BTO_BIAS_US,
-        bfo_bias_prior_hz: float = 150.0,
+        bfo_bias_prior_hz: float = BFO_BIAS_HZ,
         bfo_bias_sigma_hz: float = 25.0,
     ):
         t_build = time.perf_counter()

@@ -1,0 +1,500 @@
+"""The problem file as a declarative model: one pydantic model per TOML section, and the top-level file.
+
+Every key is declared once here, with its type, its range, its default and a description; the JSON Schema of
+problem files (``schemas/problem.schema.json``) is generated from these models and the loader
+(:func:`mh370nlp.inputs.problem.load_problem`) validates with them.  Units are part of the key names; a count
+(``max_iter``) or a ratio (``tol``) has none.  Unknown keys are refused, and a key whose stem is known with
+another unit suffix (``bank_rad``) is reported as a wrong unit.
+
+Validation is strict: a number is a TOML integer or float (never a string), NaN and infinities are refused, and
+an integer key refuses a fraction (an integral float such as ``200.0`` is taken as 200).  A fault is reported
+as :class:`~pydantic_core.PydanticCustomError` of type ``"mh370nlp"`` whose context carries the fault text and,
+for a fault found above the key it concerns, the key's dotted path below the failing model (``ctx["key"]``).
+"""
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    WrapValidator,
+    create_model,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+from ..core.constants import BFO_BIAS_HZ, BTO_BIAS_US, T7_S
+from ..core.timebase import format_clock, parse_utc
+from ..models.satellite import EPHEMERIDES, ephemeris
+
+FAULT = "mh370nlp"  # the error type of every fault raised here
+MAX_AXIS_VALUES = 100_000  # one axis of a search box or a start grid; beyond this a step is a typo
+UNIT_SUFFIXES = ("deg", "rad", "min", "s", "h", "kt", "kts", "ms", "m_s", "km", "m", "ft", "nm", "us", "hz", "kg",
+                 "t", "lb", "utc", "pct", "per_t2")  # fmt: skip
+_OPS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+DEFAULT_HESSIAN = "gauss-newton"  # the one default; nlp.transcription.TranscriptionOptions follows it
+
+
+def fault(message: str, key: str = "") -> PydanticCustomError:
+    """A fault of the file: ``message`` is the text after ``<key>: ``; ``key`` is the dotted path below the
+    model that raises it (empty: the model's own path)."""
+    return PydanticCustomError(FAULT, "{fault}", {"fault": message, "key": key})
+
+
+def _stem(key: str) -> tuple[str, str | None]:
+    for suf in sorted(UNIT_SUFFIXES, key=len, reverse=True):
+        if key.endswith("_" + suf):
+            return key[: -len(suf) - 1], suf
+    return key, None
+
+
+def unknown_key(key: str, allowed) -> PydanticCustomError:
+    """An unknown key; a known stem with another unit suffix is a wrong unit."""
+    stem, unit = _stem(key)
+    for a in allowed:
+        astem, aunit = _stem(a)
+        if unit and aunit and astem == stem and aunit != unit:
+            return fault(f"wrong unit '{unit}': use '{a}' (units are part of key names)", key)
+    return fault(f"unknown key (allowed here: {', '.join(sorted(allowed))})", key)
+
+
+# ------------------------------------------------------------------------------ value types
+def range_text(limits: dict[str, float]) -> str:
+    """``{"gt": 0, "le": 60}`` -> ``"(0, 60]"``."""
+    lo = f"[{limits['ge']:g}" if "ge" in limits else f"({limits['gt']:g}"
+    hi = f"{limits['le']:g}]" if "le" in limits else f"{limits['lt']:g})"
+    return f"{lo}, {hi}"
+
+
+def _in_range(limits: dict[str, float]):
+    """Pydantic checks the declared range; a value outside it is reported with the whole range."""
+    text = range_text(limits)
+
+    def check(value: Any, handler):
+        try:
+            return handler(value)
+        except ValidationError as exc:
+            if exc.errors()[0]["type"] in _OPS:
+                raise fault(f"{value:g} is out of range: must lie in {text}") from None
+            raise
+
+    return WrapValidator(check)
+
+
+def _two_ended(limits: dict) -> None:
+    assert ("ge" in limits or "gt" in limits) and ("le" in limits or "lt" in limits), "a range has two ends"
+
+
+def number(unit: str, description: str, **limits: float) -> Any:
+    """A float key: ``unit`` (``"-"`` for none), a description and its range (``ge``/``gt`` and ``le``/``lt``)."""
+    _two_ended(limits)
+    return Annotated[float, Field(description=f"{description} [{unit}]", **limits), _in_range(limits)]
+
+
+def _integral(value: Any) -> Any:
+    if isinstance(value, float) and math.isfinite(value) and value == int(value):
+        return int(value)  # 200.0 is 200; 10.5 stays a float and fails as a fraction
+    if isinstance(value, float):
+        raise fault(f"expected an integer, got {value!r}")
+    return value
+
+
+def integer(description: str, **limits: int) -> Any:
+    """An integer key (a count): a description and its range."""
+    _two_ended(limits)
+    # the field's range first (so the schema states it), then the integral-float check that runs before it
+    return Annotated[int, Field(description=f"{description} [count]", **limits), BeforeValidator(_integral),
+                     _in_range(limits)]  # fmt: skip
+
+
+def _utc_time(text: str) -> str:
+    try:
+        parse_utc(text)
+    except ValueError as exc:
+        raise fault(str(exc)) from None
+    return text
+
+
+UtcTime = Annotated[str, AfterValidator(_utc_time), Field(
+    description='UTC clock time of the night of 7/8 March 2014, "HH:MM[:SS[.fff]]" (before 12:00 is 8 March), '
+    "or a full ISO 8601 UTC time", examples=["18:22:00"])]  # fmt: skip
+
+
+class Table(BaseModel):
+    """A TOML table: strict types, finite numbers, no unknown keys (a wrong unit suffix is named)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _known_keys(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for key in data:
+                if key not in cls.model_fields:
+                    raise unknown_key(str(key), cls.model_fields)
+        return data
+
+
+# ----------------------------------------------------------------- the four decision variables
+# file key -> (unit, description, range); the range holds the bounds, the starts and the search axes
+PARAMETERS: dict[str, tuple[str, str, dict[str, float]]] = {
+    "ttt_min": ("min", "time of the turn after start.time_utc (the straight leg's duration)", {"ge": 0.0, "le": 720.0}),
+    "tk_deg": ("deg", "true track after the turn, unwrapped: below start.track_deg the turn is to the left, above "
+               "it to the right", {"ge": -360.0, "le": 720.0}),
+    "mach": ("-", "cruise Mach number (cruise.speed = \"mach\"); subsonic", {"gt": 0.0, "lt": 1.0}),
+    "tas_kt": ("kt", "cruise true airspeed (cruise.speed = \"tas\")", {"gt": 0.0, "le": 700.0}),
+    "fl": ("FL", "cruise flight level, hundreds of ft", {"ge": 0.0, "le": 500.0}),
+}  # fmt: skip
+SPEED_KEYS = {"mach": "mach", "tas": "tas_kt"}  # cruise.speed -> the speed parameter's key
+
+
+class _Bound(Table):
+    @model_validator(mode="after")
+    def _ordered(self):
+        lo, hi, start = self.lower, self.upper, self.start
+        if lo > hi:
+            raise fault(f"inverted bounds: lower {lo:g} > upper {hi:g}")
+        if start is not None and not lo <= start <= hi:
+            raise fault(f"{start:g} outside [{lo:g}, {hi:g}]", "start")
+        return self
+
+
+class _Axis(Table):
+    @model_validator(mode="after")
+    def _divides(self):
+        lo, hi, step = self.lower, self.upper, self.step
+        if lo > hi:
+            raise fault(f"inverted bounds: lower {lo:g} > upper {hi:g}")
+        ratio = (hi - lo) / step
+        n = round(ratio)
+        if abs(ratio - n) > 1e-9 * max(1.0, ratio):
+            below = lo + math.floor(ratio) * step
+            raise fault(f"step {step:g} does not divide upper - lower = {hi - lo:g} (the values would stop at "
+                        f"{below:g} or pass upper at {below + step:g}): change upper or step", "step")  # fmt: skip
+        if n + 1 > MAX_AXIS_VALUES:
+            raise fault(f"step {step:g} gives {n + 1} values, more than {MAX_AXIS_VALUES}", "step")
+        return self
+
+
+def _bound_model(key: str):
+    unit, desc, lim = PARAMETERS[key]
+    value = number(unit, desc, **lim)
+    return create_model(
+        f"Bound_{key}",
+        __base__=_Bound,
+        __doc__=f"Bounds of {key}: lower <= start <= upper; free = false holds it fixed.",
+        lower=(value, ...),
+        upper=(value, ...),
+        free=(bool, Field(True, description="a decision variable of the NLP (false: held fixed)")),
+        start=(value | None, Field(None, description=f"start value (default: the middle of the bounds) [{unit}]")),
+    )
+
+
+def _axis_model(key: str):
+    unit, desc, lim = PARAMETERS[key]
+    value = number(unit, desc, **lim)
+    return create_model(
+        f"Axis_{key}",
+        __base__=_Axis,
+        __doc__=f"An axis of {key}: lower..upper inclusive in steps of step (the step divides the range).",
+        lower=(value, ...),
+        upper=(value, ...),
+        step=(number(unit, "spacing of the axis; divides upper - lower", gt=0.0, le=1000.0), ...),
+    )
+
+
+BOUNDS = {k: _bound_model(k) for k in PARAMETERS}
+AXES = {k: _axis_model(k) for k in PARAMETERS}
+
+
+def _optional_per_parameter(name: str, doc: str, models: dict, required=()) -> type[Table]:
+    return create_model(
+        name,
+        __base__=Table,
+        __doc__=doc,
+        **{k: (m, ...) if k in required else (m | None, None) for k, m in models.items()},
+    )
+
+
+Parameters = _optional_per_parameter(
+    "Parameters", "[parameters]: the decision variables of the NLP and their bounds (give mach or tas_kt, as "
+    "cruise.speed says; fl defaults to cruise.fl held fixed).", BOUNDS, required=("ttt_min", "tk_deg"))  # fmt: skip
+Box = _optional_per_parameter("Box", "A search box or a start box: one axis per parameter.", AXES)
+SweepBounds = _optional_per_parameter(
+    "SweepBounds", "[sweep] bounds: NLP bounds of the sweep over those of [parameters].", BOUNDS
+)
+
+
+# ------------------------------------------------------------------------------------ sections
+class Start(Table):
+    """[start]: the state at the start time (the last military radar fix)."""
+
+    time_utc: UtcTime
+    lat_deg: number("deg", "latitude, north positive", ge=-90.0, le=90.0)
+    lon_deg: number("deg", "longitude, east positive", ge=-360.0, le=360.0)
+    track_deg: number("deg", "true track of the straight leg", ge=0.0, le=360.0)
+
+
+class Turn(Table):
+    """[turn]: the coordinated turn onto the track tk_deg."""
+
+    bank_deg: number("deg", "bank angle; turn rate g tan(bank) / TAS", gt=0.0, lt=60.0) = 25.0
+    roll_in_s: number("s", "smoothing of the turn's start (logistic width)", gt=0.0, le=600.0) = 10.0
+    roll_out_deg: number("deg", "smoothing of the roll-out onto the track (tanh width)", gt=0.0, le=90.0) = 10.0
+
+
+class Cruise(Table):
+    """[cruise]: navigation and speed modes, and the flight level when it is held fixed."""
+
+    navigation: Literal["constant-track"] = Field("constant-track", description="rhumb line under track hold")
+    speed: Literal["mach", "tas"] = Field("mach", description="held constant: Mach, or true airspeed")
+    fl: number("FL", "flight level when fl is held fixed, hundreds of ft", ge=0.0, le=500.0)
+
+
+class Observations(Table):
+    """[observations]: which handshakes the objective uses, and how."""
+
+    select: str = Field("arcs 2-7", description='BTO handshakes of the fit, e.g. "arcs 2-7"')
+    objective: Literal["arc-distance", "bto", "bto+bfo"] = Field(
+        "arc-distance", description="sum of squared arc distances (km), BTO residuals over sigma, or BTO+BFO"
+    )
+    bfo_select: str = Field("19:41-00:12", description="BFO handshakes (objective bto+bfo, and the BFO RMS)")
+    handshakes: str = Field("", description="a handshake table CSV, relative to this file (default: the shipped)")
+
+
+class Fuel(Table):
+    """[fuel]: fuel exhaustion at the 7th arc."""
+
+    constraint: Literal["hard", "soft", "off"] = Field(
+        "hard", description="exhaustion at t7: an equality, a weighted term, or only reported"
+    )
+    soft_weight_per_t2: number(
+        "km^2/t^2", "weight of (fuel at t7 in t)^2 in the objective when soft", ge=0.0, le=1e6
+    ) = 100.0
+    confirmed_within_pct: number("%", "a fuel error within +- this counts as fuel-confirmed", gt=0.0, le=100.0) = 1.0
+
+
+TurnRate = number("deg/s", "turn rate of one glide of the locus", ge=-10.0, le=10.0)
+
+
+class Glide(Table):
+    """[glide]: the engines-out glide after the 7th arc."""
+
+    duration_min: number("min", "glide at constant heading after t7, ending at point E", ge=0.0, le=60.0) = 9.0
+    locus_turn_rates_deg_s: list[TurnRate] = Field(
+        [round(-1.5 + 0.25 * i, 3) for i in range(13)],
+        description="turn rates of the glides of the end-point locus E* [deg/s]",
+    )
+
+
+ClusterTol = create_model(
+    "ClusterTol",
+    __base__=Table,
+    __doc__="[sweep] cluster_tol: two optima are one solution when every parameter agrees within these.",
+    ttt_min=(number("min", "TTT tolerance", gt=0.0, le=60.0), 0.25),
+    tk_deg=(number("deg", "TK tolerance", gt=0.0, le=90.0), 0.25),
+    mach=(number("-", "Mach tolerance", gt=0.0, le=0.1), 0.003),
+    tas_kt=(number("kt", "TAS tolerance (default: the number of mach's)", gt=0.0, le=50.0) | None, None),
+    fl=(number("FL", "FL tolerance", gt=0.0, le=100.0), 1.0),
+)
+
+
+class Sweep(Table):
+    """[sweep]: the start grid of ``mh370nlp sweep`` and how its optima are grouped."""
+
+    threshold_km: number("km", "epsilon of a consistent solution", gt=0.0, le=20000.0) = 25.0
+    timeout_s: number("s", "a start whose solve takes longer is retried, then marked failed", gt=0.0, le=604800.0) = (
+        300.0
+    )
+    retries: integer("retries of a start that timed out or whose worker died", ge=0, le=100) = 1
+    boxes: list[str] | None = Field(None, min_length=1, description="start boxes a default sweep runs (default: all)")
+    cluster_tol: ClusterTol = Field(default_factory=ClusterTol)
+    bounds: SweepBounds = Field(default_factory=SweepBounds)
+    starts: dict[str, Box] = Field(
+        default_factory=dict, description="start boxes [sweep.starts.NAME] (default: the [search] boxes)"
+    )
+
+
+class Solver(Table):
+    """[solver]: the transcription and IPOPT."""
+
+    hessian: Literal["gauss-newton", "limited-memory", "exact"] = Field(
+        DEFAULT_HESSIAN, description="Gauss-Newton on the residuals, L-BFGS, or the exact Hessian"
+    )
+    max_iter: integer("IPOPT iterations at most", ge=1, le=100_000) = 200
+    tol: number("-", "IPOPT convergence tolerance", gt=0.0, le=0.1) = 1e-8
+    max_step_s: number("s", "RK4 step at most", ge=0.1, le=10.0) = 10.0
+    steps_per_interval: integer("RK4 steps per shooting interval", ge=1, le=200) = 20
+
+
+class Weather(Table):
+    """[weather]: the wind and temperature grid."""
+
+    path: str = Field("", description="NetCDF/GRIB grid, relative to this file (used without --weather)")
+    method: Literal["linear", "smooth"] = Field("linear", description="linear, or a C2 cubic B-spline")
+    out_of_domain: Literal["raise", "clamp"] = Field("raise", description="outside the grid: fail, or clamp")
+
+
+class Satellite(Table):
+    """[satellite]: the ephemeris and the channel biases."""
+
+    ephemeris: Literal[EPHEMERIDES] = Field("table4", description="Ashton Table 4 (cubic Hermite) or Tas's poly")
+    bto_bias_us: number("us", "BTO bias (Ashton Table 3 mean)", ge=-1e6, le=0.0) = BTO_BIAS_US
+    bfo_bias_hz: number("Hz", "BFO bias (Ashton Table 5); the prior when estimated", ge=-1000.0, le=1000.0) = (
+        BFO_BIAS_HZ
+    )
+    bfo_bias_sigma_hz: number("Hz", "sigma of the BFO bias prior", gt=0.0, le=1000.0) = 25.0
+
+
+# ------------------------------------------------------------------------------------ the file
+class ProblemFile(Table):
+    """A problem file: a flight hypothesis (see problems/pleter2016.toml for an annotated example)."""
+
+    model_config = ConfigDict(title="mh370nlp problem file")
+
+    name: str = Field(min_length=1, description="short name, used in outputs")
+    description: str = Field("", description="one line on the hypothesis")
+    reference: str = Field("", description="where the hypothesis comes from")
+    start: Start
+    turn: Turn = Field(default_factory=Turn)
+    cruise: Cruise
+    observations: Observations = Field(default_factory=Observations)
+    fuel: Fuel = Field(default_factory=Fuel)
+    glide: Glide = Field(default_factory=Glide)
+    parameters: Parameters
+    search: dict[str, Box] = Field(default_factory=dict, description="grid-method boxes [search.NAME]")
+    sweep: Sweep = Field(default_factory=Sweep)
+    solver: Solver = Field(default_factory=Solver)
+    weather: Weather = Field(default_factory=Weather)
+    satellite: Satellite = Field(default_factory=Satellite)
+
+    @property
+    def speed_key(self) -> str:
+        return SPEED_KEYS[self.cruise.speed]
+
+    def parameter_bounds(self) -> dict[str, tuple[float, float, bool]]:
+        """File key -> (lower, upper, free) of the four parameters; FL defaults to cruise.fl held fixed."""
+        out = {}
+        for k in ("ttt_min", "tk_deg", self.speed_key, "fl"):
+            b = getattr(self.parameters, k)
+            out[k] = (self.cruise.fl, self.cruise.fl, False) if b is None else (b.lower, b.upper, b.free)
+        return out
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        """The checks across sections, in the order of the file."""
+        self._check_times()
+        self._check_speed_keys()
+        bounds = self.parameter_bounds()
+        lo, hi, free = bounds["fl"]
+        if free and not lo <= self.cruise.fl <= hi:
+            raise fault(f"{self.cruise.fl:g} outside parameters.fl [{lo:g}, {hi:g}]", "cruise.fl")
+        for box, axes in self.search.items():
+            _axes_within(axes, bounds, f"search.{box}", "[parameters]")
+        sweep_bounds = dict(bounds)
+        for k in bounds:
+            b = getattr(self.sweep.bounds, k)
+            if b is not None:
+                sweep_bounds[k] = (b.lower, b.upper, b.free)
+        for box, axes in self.sweep.starts.items():
+            _axes_within(axes, sweep_bounds, f"sweep.starts.{box}", "[sweep] bounds over [parameters]")
+        have = self.sweep.starts or self.search
+        for b in self.sweep.boxes or ():
+            if b not in have:
+                raise fault(f"no start box {b!r} (have: {', '.join(have) or 'none'})", "sweep.boxes")
+        return self
+
+    def _check_times(self) -> None:
+        t0 = parse_utc(self.start.time_utc)
+        eph = ephemeris(self.satellite.ephemeris)
+        t_end = T7_S + 60.0 * self.glide.duration_min
+        span = f"{format_clock(eph.t_min_s)}-{format_clock(eph.t_max_s)}"
+        if not eph.t_min_s <= t0 <= eph.t_max_s:
+            raise fault(f"{format_clock(t0)} UTC outside the {eph.name} ephemeris ({span})", "start.time_utc")
+        if t0 >= T7_S:
+            raise fault(f"{format_clock(t0)} UTC is not before the 7th arc (00:19:29)", "start.time_utc")
+        if t_end > eph.t_max_s:
+            raise fault(f"the glide ends at {format_clock(t_end)} UTC, past the {eph.name} ephemeris "
+                        f"({format_clock(eph.t_max_s)})", "glide.duration_min")  # fmt: skip
+
+    def _check_speed_keys(self) -> None:
+        key, mode = self.speed_key, self.cruise.speed
+        other = "tas_kt" if key == "mach" else "mach"
+        if getattr(self.parameters, key) is None:
+            raise fault(f"missing (required with cruise.speed = {mode!r})", f"parameters.{key}")
+        used = [f"parameters.{other}", f"sweep.bounds.{other}"] + [f"search.{b}.{other}" for b in self.search]
+        used += [f"sweep.starts.{b}.{other}" for b in self.sweep.starts]
+        if mode == "mach":
+            used.append(f"sweep.cluster_tol.{other}")
+        for dotted in used:
+            table = self
+            for part in dotted.split(".")[:-1]:
+                table = table[part] if isinstance(table, dict) else getattr(table, part)
+            if getattr(table, other) is not None:
+                raise fault(f"not used with cruise.speed = {mode!r}; give {key}", dotted)
+
+
+def _axes_within(axes: BaseModel, bounds: dict[str, tuple[float, float, bool]], where: str, what: str) -> None:
+    for k, (lo, hi, _) in bounds.items():
+        a = getattr(axes, k)
+        if a is None:
+            continue
+        for end in ("lower", "upper"):
+            v = getattr(a, end)
+            if not lo - 1e-9 <= v <= hi + 1e-9:
+                raise fault(f"{v:g} outside the bounds of {k} [{lo:g}, {hi:g}] in {what}", f"{where}.{k}.{end}")
+
+
+# ------------------------------------------------------------------------------ fault reports
+_TOML_TYPES = {str: "string", bool: "boolean", int: "integer", float: "float", dict: "table", list: "array"}
+
+
+def _shown(value: Any) -> str:
+    return f"{_TOML_TYPES.get(type(value), type(value).__name__)} {value!r}"
+
+
+def _fault_text(err: dict) -> str:
+    kind, value, ctx = err["type"], err.get("input"), err.get("ctx") or {}
+    if kind == FAULT:
+        return ctx["fault"]
+    if kind == "missing":
+        return "missing (required)"
+    if kind in ("float_type", "float_parsing"):
+        return f"expected a number, got {_shown(value)}"
+    if kind in ("int_type", "int_parsing"):
+        return f"expected an integer, got {_shown(value)}"
+    if kind == "finite_number":
+        return f"{value!r} is not allowed: expected a finite number"
+    if kind in _OPS:
+        limit = next(iter(ctx.values()))
+        return f"{value:g} is out of range: must be {_OPS[kind]} {limit:g}"
+    if kind == "literal_error":
+        return f"{value!r} is not one of {ctx['expected']}"
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        return f"expected a table, got {_shown(value)}"
+    if kind == "string_type":
+        return f"expected a string, got {_shown(value)}"
+    if kind == "bool_type":
+        return f"expected true or false, got {_shown(value)}"
+    if kind in ("list_type", "tuple_type"):
+        return f"expected an array, got {_shown(value)}"
+    if kind == "too_short":
+        return "must not be empty"
+    return " ".join(str(err["msg"]).split())
+
+
+def first_fault(errors: list[dict]) -> tuple[str, str]:
+    """The dotted key and the fault text of the first error of a :class:`pydantic.ValidationError`."""
+    err = errors[0]
+    loc = list(err["loc"])
+    extra = (err.get("ctx") or {}).get("key", "") if err["type"] == FAULT else ""
+    loc += [p for p in extra.split(".") if p]
+    dotted = ""
+    for part in loc:
+        dotted += f"[{part}]" if isinstance(part, int) else (f".{part}" if dotted else str(part))
+    return dotted or "(file)", _fault_text(err)

@@ -1,0 +1,57 @@
+"""Start values of a solve: ``--start ttt=10,tk=189,fl=400,mach=0.87`` (or a dict) over the problem's defaults."""
+
+from __future__ import annotations
+
+import math
+
+from ..core.errors import Mh370Error
+from .model import PARAMETERS, range_text
+from .problem import PARAMS, Problem
+
+
+def _within(value: float, limits: dict[str, float]) -> bool:
+    return (
+        value >= limits.get("ge", -math.inf)
+        and value > limits.get("gt", -math.inf)
+        and value <= limits.get("le", math.inf)
+        and value < limits.get("lt", math.inf)
+    )
+
+
+def parse_start(text: str | dict | None, problem: Problem, *, option: str = "--start") -> dict[str, float]:
+    """A start like ``ttt=10,tk=189,fl=400,mach=0.87`` (short or full names) merged over the defaults.
+
+    Every value must be a finite number inside its parameter's bounds (a parameter held fixed: inside its
+    [lower, upper] when that is a range, else inside the physical range of the key).  A fault raises
+    :class:`Mh370Error` ``"<option>: <name>=<value>: <fault>"``."""
+    start = problem.default_start()
+    if text is None:
+        return start
+    items = text.items() if isinstance(text, dict) else (kv.split("=", 1) for kv in text.split(",") if kv.strip())
+    aliases = {
+        "ttt": "ttt_min", "ttt_min": "ttt_min", "tk": "tk_deg", "tk_deg": "tk_deg", "fl": "fl",
+        problem.speed_key: "speed", "speed": "speed", ("mach" if problem.speed_mode == "mach" else "tas"): "speed",
+    }  # fmt: skip
+    for kv in items:
+        if isinstance(kv, list | tuple) and len(kv) == 2:
+            k, v = kv
+        else:
+            raise Mh370Error(f"{option}: expected name=value pairs, got {kv!r}")
+        k = str(k).strip().lower()
+        if k not in aliases:
+            raise Mh370Error(f"{option}: unknown parameter {k!r} (use ttt, tk, {problem.speed_key}, fl)")
+        try:
+            value = float(str(v).strip()) if isinstance(v, str) else float(v)
+        except (TypeError, ValueError):
+            raise Mh370Error(f"{option}: {k}={v!r} is not a number") from None
+        if not math.isfinite(value):
+            raise Mh370Error(f"{option}: {k}={v}: expected a finite number")
+        start[aliases[k]] = value
+    for k in PARAMS:
+        b, key = problem.bounds[k], problem.param_key(k)
+        limits = PARAMETERS[key][2]
+        if (b.free or b.lower < b.upper) and not b.lower <= start[k] <= b.upper:
+            raise Mh370Error(f"{option}: {key}={start[k]:g} outside its bounds [{b.lower:g}, {b.upper:g}]")
+        if not _within(start[k], limits):
+            raise Mh370Error(f"{option}: {key}={start[k]:g} outside the range of {key} {range_text(limits)}")
+    return start
