@@ -196,7 +196,9 @@ def main() -> None:
     header = ("# Command-line reference\n\nEvery example below was run by `make reproduce` "
               "(`scripts/reproduce.py`); the output is real, long output is cut in the middle. User errors print one "
               "line `mh370nlp: error: ...` and exit 2; a failed solve exits 3.\n\n")  # fmt: skip
-    (ROOT / "docs" / "cli.md").write_text(header + "\n".join(cli))
+    from mh370nlp.inputs.reference import reference_markdown  # the key reference, generated from the model
+
+    (ROOT / "docs" / "cli.md").write_text(header + "\n".join(cli).rstrip("\n") + "\n\n" + reference_markdown())
     print("wrote docs/reproduction.md, docs/cli.md and docs/figures/*.png")
 
 

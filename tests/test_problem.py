@@ -44,9 +44,10 @@ FAULTS = [
     ('time_utc = "18:22:00"', 'time_utc = "04:00:00"', "start.time_utc", "ephemeris"),
     ('time_utc = "18:22:00"', 'time_utc = "18:22"  \nfoo = 1', "start.foo", "unknown key"),
     ('speed = "mach"', 'speed = "knots"', "cruise.speed", "not one of"),
-    ("duration_min = 9.0", "duration_min = 90.0", "glide.duration_min", "ephemeris"),
+    ("duration_min = 9.0", "duration_min = 40.0", "glide.duration_min", "ephemeris"),
+    ("duration_min = 9.0", "duration_min = 90.0", "glide.duration_min", "outside [0, 60]"),
     ("mach = { lower = 0.82, upper = 0.89, step = 0.01 }", "mach = { lower = 0.82, upper = 0.89, step = 0.0 }",
-     "search.refined.mach.step", "positive"),
+     "search.refined.mach.step", "outside (0, "),
 ]  # fmt: skip
 
 
@@ -61,6 +62,7 @@ def test_faults_name_key(tmp_path, old, new, key, fault):
     assert exc.value.key == key
     assert fault in str(exc.value)
     assert "\n" not in str(exc.value)
+    assert str(exc.value).startswith(f"{key}: ") and str(exc.value).endswith(f"({bad})")  # key first, file last
 
 
 def test_bad_file_writes_nothing(tmp_path):

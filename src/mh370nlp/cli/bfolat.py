@@ -1,45 +1,18 @@
 """``mh370nlp bfo-latitude``: the BFO-only latitude reconstruction (Tas 2015), a table and the JSON document.
 
-Every input fault is one line ``mh370nlp: error: ...`` with exit status 2: the value checks raise
-:class:`~mh370nlp.bfolat.BfoLatitudeError` (an :class:`~mh370nlp.errors.Mh370Error`), and argparse's own errors
-inside this subcommand (a missing value, an unknown option) are printed on one line too.
+Every input fault is one line ``mh370nlp: error: <option>: <fault>`` with exit status 2: each numeric option
+has a type and a range (:mod:`mh370nlp.cli.options`), argparse's own errors are printed on one line by
+:class:`~mh370nlp.cli.options.OneLineParser`, and the method's own checks raise
+:class:`~mh370nlp.bfolat.BfoLatitudeError` (an :class:`~mh370nlp.errors.Mh370Error`).
 """
 
 from __future__ import annotations
 
-import argparse
-import math
 import sys
 
+from ..core.constants import BFO_BIAS_HZ
 from ..core.errors import Mh370Error
-
-EXIT_USAGE = 2
-
-
-def _number(text: str, what: str) -> float:
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        v = math.nan
-    if not math.isfinite(v):
-        from ..bfolat.method import BfoLatitudeError
-
-        raise BfoLatitudeError(f"{what}: expected a number, got {text!r}")
-    return v
-
-
-def parse_lat0(text: str) -> list[float]:
-    """``"0,0.4,0.8"`` -> [0.0, 0.4, 0.8], each within [-90, 90]; :class:`BfoLatitudeError` otherwise."""
-    from ..bfolat.method import BfoLatitudeError
-
-    parts = [p.strip() for p in str(text).split(",")]
-    if not parts or any(p == "" for p in parts):
-        raise BfoLatitudeError(f"--lat0: expected comma-separated latitudes in deg N, got {text!r}")
-    lats = [_number(p, "--lat0") for p in parts]
-    for v in lats:
-        if not -90.0 <= v <= 90.0:
-            raise BfoLatitudeError(f"--lat0: latitude {v:g} deg is outside [-90, 90]")
-    return lats
+from .options import EXIT_USAGE, OneLineParser, number, numbers
 
 
 def cmd_bfo_latitude(args) -> int:
@@ -47,13 +20,6 @@ def cmd_bfo_latitude(args) -> int:
     from ..core.constants import FT_M
     from ..core.timebase import parse_utc
 
-    lat0 = parse_lat0(args.lat0)
-    lon0 = _number(args.lon0, "--lon0")
-    bias = _number(args.bfo_bias, "--bfo-bias")
-    dt = _number(args.dt_s, "--dt-s")
-    if dt <= 0:
-        raise BfoLatitudeError(f"--dt-s: the step must be positive, got {args.dt_s!r}")
-    alt_ft = _number(args.alt_ft, "--alt-ft")
     t_end = None
     if args.t_end:
         try:
@@ -61,11 +27,11 @@ def cmd_bfo_latitude(args) -> int:
         except ValueError as exc:
             raise BfoLatitudeError(f"--t-end: {exc}") from None
     res = bfo_latitude(
-        lat0,
-        lon0,
-        bias,
-        dt,
-        h_m=alt_ft * FT_M,
+        args.lat0,
+        args.lon0,
+        args.bfo_bias,
+        args.dt_s,
+        h_m=args.alt_ft * FT_M,
         method=args.method,
         d_fit=args.d_fit,
         eph=args.ephemeris,
@@ -80,14 +46,6 @@ def cmd_bfo_latitude(args) -> int:
     return 0
 
 
-def _one_line_error(parser: argparse.ArgumentParser):
-    def error(message: str):
-        print(f"mh370nlp: error: {parser.prog.split()[-1]}: {message}", file=sys.stderr)
-        raise SystemExit(EXIT_USAGE)
-
-    return error
-
-
 def add_bfolat_parser(sub) -> None:
     """Register ``bfo-latitude`` on an ``add_subparsers()`` object (as :func:`cli_solve.add_solve_parser`)."""
     from ..bfolat.method import D_FITS, METHODS
@@ -99,12 +57,31 @@ def add_bfolat_parser(sub) -> None:
         "lon0; print the handshake table and optionally write the JSON (schema bfo_latitude.schema.json). "
         "Write negative values with '=': --lat0=-0.4,0,0.4.",
     )
-    b.add_argument("--lat0", default="0,0.4,0.8", help="start latitudes at 19:41, deg N, comma-separated "
-                   "(default 0,0.4,0.8)")  # fmt: skip
-    b.add_argument("--lon0", default="94", help="start longitude, deg E (default 94)")
-    b.add_argument("--bfo-bias", default="150", metavar="HZ", help="BFO bias, Hz (default 150)")
-    b.add_argument("--dt-s", default="60", metavar="S", help="integration step, s (default 60)")
-    b.add_argument("--alt-ft", default="35000", help="aircraft height, ft (default 35000 = 10668 m)")
+    b.add_argument(
+        "--lat0",
+        type=numbers(-90.0, 90.0),
+        default="0,0.4,0.8",
+        help="start latitudes at 19:41, deg N, comma-separated, each in [-90, 90] (default 0,0.4,0.8)",
+    )
+    b.add_argument(
+        "--lon0", type=number(-180.0, 360.0), default="94", help="start longitude, deg E, in [-180, 360] (default 94)"
+    )
+    b.add_argument(
+        "--bfo-bias",
+        type=number(-1000.0, 1000.0),
+        default=BFO_BIAS_HZ,
+        metavar="HZ",
+        help=f"BFO bias, Hz, in [-1000, 1000] (default {BFO_BIAS_HZ:g}, Ashton Table 5)",
+    )
+    b.add_argument(
+        "--dt-s",
+        type=number(0.0, 3600.0, lo_open=True),
+        default="60",
+        metavar="S",
+        help="integration step, s, in (0, 3600] (default 60)",
+    )
+    b.add_argument("--alt-ft", type=number(0.0, 50000.0), default="35000",
+                   help="aircraft height, ft, in [0, 50000] (default 35000 = 10668 m)")  # fmt: skip
     b.add_argument(
         "--method",
         choices=METHODS,
@@ -116,13 +93,12 @@ def add_bfolat_parser(sub) -> None:
     b.add_argument("--t-end", default=None, help="end of the integration, HH:MM[:SS] UTC (default 00:19:29)")
     b.add_argument("-o", "--output", default=None, metavar="out/bfo_latitude.json", help="write the JSON here")
     b.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
-    b.error = _one_line_error(b)
     b.set_defaults(func=cmd_bfo_latitude)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Standalone entry (``python -m mh370nlp.cli_bfolat ...``), the same behaviour as ``mh370nlp bfo-latitude``."""
-    p = argparse.ArgumentParser(prog="mh370nlp")
+    p = OneLineParser(prog="mh370nlp")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_bfolat_parser(sub)
     try:

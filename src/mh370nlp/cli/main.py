@@ -13,16 +13,10 @@ import warnings
 
 from .. import __version__
 from ..core.errors import Mh370Error, SolveError
+from .options import OneLineParser, number, numbers
 
 EXIT_USAGE = 2
 EXIT_SOLVE_FAILED = 3
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
 # ------------------------------------------------------------------------------------------ arcs
@@ -84,7 +78,7 @@ def _east_of_satellite(lon: float, t_s: float, eph) -> bool:
 
 # ------------------------------------------------------------------------------------ the parser
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="mh370nlp",
         description="Reconstruct the last flight of MH370 from the Inmarsat log as a nonlinear program.",
     )
@@ -97,8 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="For each arc of the handshake table, the longitude where it crosses each latitude "
         "(write negative latitudes with '=': --lat=-30,-34,-38).",
     )
-    a.add_argument("--lat", type=_floats, required=True, help="latitudes, deg N, comma-separated")
-    a.add_argument("--alt-ft", type=float, default=0.0, help="height of the arc surface, ft (default 0)")
+    a.add_argument("--lat", type=numbers(-90.0, 90.0), required=True, help="latitudes, deg N, comma-separated")
+    a.add_argument("--alt-ft", type=number(0.0, 50000.0), default=0.0, help="height of the arc surface, ft "
+                   "(default 0; 0-50000)")  # fmt: skip
     a.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
     a.add_argument("--select", default=None, help='handshakes to use, e.g. "arcs 2-7" (default: one per arc)')
     a.add_argument(

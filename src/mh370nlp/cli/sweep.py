@@ -6,6 +6,7 @@ import shlex
 import sys
 
 from ..core.errors import Mh370Error, SolveError
+from .options import integer, number
 
 EXIT_INTERRUPTED = 130
 
@@ -34,8 +35,6 @@ def cmd_sweep(args) -> int:
     from ..search.sweep import SweepInterrupted, run_grid, run_sweep
     from .solve import apply_overrides
 
-    if args.jobs is not None and args.jobs < 1:
-        raise Mh370Error(f"-j {args.jobs}: needs at least 1 worker")
     if args.method == "grid" and args.dask:
         raise Mh370Error("--dask is for --method nlp (the grid method runs here, -j N in N processes)")
     problem = apply_overrides(load_problem(args.problem), args)
@@ -97,9 +96,9 @@ def add_sweep_parser(sub) -> None:
     s.add_argument(
         "-j",
         "--jobs",
-        type=int,
+        type=integer(1, 1024),
         default=None,
-        help="local worker processes (default: the number of CPUs; 1 runs in this process)",
+        help="local worker processes, 1-1024 (default: the number of CPUs; 1 runs in this process)",
     )
     s.add_argument(
         "--dask",
@@ -121,9 +120,9 @@ def add_sweep_parser(sub) -> None:
     )
     s.add_argument(
         "--threshold-km",
-        type=float,
+        type=number(0.0, 20000.0, lo_open=True),
         default=None,
-        help="epsilon of a consistent solution, km (default: sweep.threshold_km, 25)",
+        help="epsilon of a consistent solution, km, in (0, 20000] (default: sweep.threshold_km, 25)",
     )
     s.add_argument(
         "--method",

@@ -71,6 +71,16 @@ def range_text(limits: dict[str, float]) -> str:
     return f"{lo}, {hi}"
 
 
+def within(value: float, limits: dict[str, float]) -> bool:
+    """``value`` inside ``limits`` (``ge``/``gt``, ``le``/``lt``)."""
+    return (
+        value >= limits.get("ge", -math.inf)
+        and value > limits.get("gt", -math.inf)
+        and value <= limits.get("le", math.inf)
+        and value < limits.get("lt", math.inf)
+    )
+
+
 def _in_range(limits: dict[str, float]):
     """Pydantic checks the declared range; a value outside it is reported with the whole range."""
     text = range_text(limits)
@@ -80,7 +90,7 @@ def _in_range(limits: dict[str, float]):
             return handler(value)
         except ValidationError as exc:
             if exc.errors()[0]["type"] in _OPS:
-                raise fault(f"{value:g} is out of range: must lie in {text}") from None
+                raise fault(f"{value:g} is outside {text}") from None
             raise
 
     return WrapValidator(check)
@@ -99,6 +109,8 @@ def number(unit: str, description: str, **limits: float) -> Any:
 def _integral(value: Any) -> Any:
     if isinstance(value, float) and math.isfinite(value) and value == int(value):
         return int(value)  # 200.0 is 200; 10.5 stays a float and fails as a fraction
+    if isinstance(value, float) and not math.isfinite(value):
+        raise fault(f"{value!r} is not allowed: expected a finite number")
     if isinstance(value, float):
         raise fault(f"expected an integer, got {value!r}")
     return value

@@ -5,17 +5,8 @@ from __future__ import annotations
 import math
 
 from ..core.errors import Mh370Error
-from .model import PARAMETERS, range_text
+from .model import PARAMETERS, range_text, within
 from .problem import PARAMS, Problem
-
-
-def _within(value: float, limits: dict[str, float]) -> bool:
-    return (
-        value >= limits.get("ge", -math.inf)
-        and value > limits.get("gt", -math.inf)
-        and value <= limits.get("le", math.inf)
-        and value < limits.get("lt", math.inf)
-    )
 
 
 def parse_start(text: str | dict | None, problem: Problem, *, option: str = "--start") -> dict[str, float]:
@@ -52,6 +43,6 @@ def parse_start(text: str | dict | None, problem: Problem, *, option: str = "--s
         limits = PARAMETERS[key][2]
         if (b.free or b.lower < b.upper) and not b.lower <= start[k] <= b.upper:
             raise Mh370Error(f"{option}: {key}={start[k]:g} outside its bounds [{b.lower:g}, {b.upper:g}]")
-        if not _within(start[k], limits):
+        if not within(start[k], limits):
             raise Mh370Error(f"{option}: {key}={start[k]:g} outside the range of {key} {range_text(limits)}")
     return start

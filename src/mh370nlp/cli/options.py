@@ -1,0 +1,102 @@
+"""Checked numeric options and one-line usage errors for every command.
+
+Each numeric option has a type and a range (:func:`number`, :func:`integer`, :func:`numbers`); argparse reports
+a bad value through :class:`OneLineParser`, whose errors are one line ``mh370nlp: error: <option>: <fault>``
+with exit status 2, like every other user error of the command line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+
+from ..inputs.model import range_text, within
+
+EXIT_USAGE = 2
+_ARGUMENT = re.compile(r"^argument (?P<names>[^:]+): (?P<fault>.*)$", re.S)
+_REQUIRED = re.compile(r"^the following arguments are required: (?P<names>.*)$", re.S)
+_UNRECOGNIZED = re.compile(r"^unrecognized arguments: (?P<names>.*)$", re.S)
+
+
+def _option_name(names: str) -> str:
+    """``"-j/--jobs"`` -> ``"--jobs"`` (the long form names the option)."""
+    return max(names.split("/"), key=len)
+
+
+def usage_error_line(message: str) -> str:
+    """An argparse message as ``<option>: <fault>`` on one line."""
+    message = " ".join(message.split())
+    if m := _ARGUMENT.match(message):
+        return f"{_option_name(m['names'])}: {m['fault']}"
+    if m := _REQUIRED.match(message):
+        return f"{', '.join(_option_name(n) for n in m['names'].split(', '))}: missing (required)"
+    if m := _UNRECOGNIZED.match(message):
+        return f"{m['names']}: unrecognized argument(s)"
+    return message
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line naming the option (its sub-parsers inherit it)."""
+
+    def error(self, message: str):
+        print(f"mh370nlp: error: {usage_error_line(message)}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _limits(lo: float, hi: float, lo_open: bool, hi_open: bool) -> dict[str, float]:
+    return {("gt" if lo_open else "ge"): lo, ("lt" if hi_open else "le"): hi}
+
+
+def _check_range(v: float, limits: dict[str, float]) -> float:
+    if not within(v, limits):
+        raise argparse.ArgumentTypeError(f"{v:g} is outside {range_text(limits)}")
+    return v
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except (TypeError, ValueError):
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected a finite number")
+    return v
+
+
+def number(lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False):
+    """An argparse type: a finite float in [lo, hi] (an open end excludes its limit)."""
+    limits = _limits(lo, hi, lo_open, hi_open)
+
+    def parse(text: str) -> float:
+        return _check_range(_finite(text), limits)
+
+    parse.__name__ = "number"
+    return parse
+
+
+def integer(lo: int, hi: int):
+    """An argparse type: an integer in [lo, hi] (``4.0`` is 4; ``1.5`` is refused)."""
+
+    def parse(text: str) -> int:
+        v = _finite(text)
+        if v != int(v):
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}")
+        return int(_check_range(v, _limits(lo, hi, False, False)))
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def numbers(lo: float, hi: float):
+    """An argparse type: comma-separated finite floats, each in [lo, hi] (``"-30,-34"``)."""
+
+    def parse(text: str) -> list[float]:
+        parts = [p.strip() for p in str(text).split(",")]
+        if not parts or any(p == "" for p in parts):
+            raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
+        return [_check_range(_finite(p), _limits(lo, hi, False, False)) for p in parts]
+
+    parse.__name__ = "numbers"
+    return parse
