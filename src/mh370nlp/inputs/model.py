@@ -193,35 +193,24 @@ class _Axis(Table):
         return self
 
 
-def _bound_model(key: str):
+def _per_parameter(kind: str, key: str):
+    """The table ``Bound_<key>`` ({lower, upper, free, start}) or ``Axis_<key>`` ({lower, upper, step})."""
     unit, desc, lim = PARAMETERS[key]
     value = number(unit, desc, **lim)
-    return create_model(
-        f"Bound_{key}",
-        __base__=_Bound,
-        __doc__=f"Bounds of {key}: lower <= start <= upper; free = false holds it fixed.",
-        lower=(value, ...),
-        upper=(value, ...),
-        free=(bool, Field(True, description="a decision variable of the NLP (false: held fixed)")),
-        start=(value | None, Field(None, description=f"start value (default: the middle of the bounds) [{unit}]")),
-    )
+    if kind == "Bound":
+        base, doc = _Bound, f"Bounds of {key}: lower <= start <= upper; free = false holds it fixed."
+        extra = {
+            "free": (bool, Field(True, description="a decision variable of the NLP (false: held fixed)")),
+            "start": (value | None, Field(None, description=f"start value (default: mid-bounds) [{unit}]")),
+        }
+    else:
+        base, doc = _Axis, f"An axis of {key}: lower..upper inclusive in steps of step (the step divides the range)."
+        extra = {"step": (number(unit, "spacing of the axis; divides upper - lower", gt=0.0, le=1000.0), ...)}
+    return create_model(f"{kind}_{key}", __base__=base, __doc__=doc, lower=(value, ...), upper=(value, ...), **extra)
 
 
-def _axis_model(key: str):
-    unit, desc, lim = PARAMETERS[key]
-    value = number(unit, desc, **lim)
-    return create_model(
-        f"Axis_{key}",
-        __base__=_Axis,
-        __doc__=f"An axis of {key}: lower..upper inclusive in steps of step (the step divides the range).",
-        lower=(value, ...),
-        upper=(value, ...),
-        step=(number(unit, "spacing of the axis; divides upper - lower", gt=0.0, le=1000.0), ...),
-    )
-
-
-BOUNDS = {k: _bound_model(k) for k in PARAMETERS}
-AXES = {k: _axis_model(k) for k in PARAMETERS}
+BOUNDS = {k: _per_parameter("Bound", k) for k in PARAMETERS}
+AXES = {k: _per_parameter("Axis", k) for k in PARAMETERS}
 
 
 def _optional_per_parameter(name: str, doc: str, models: dict, required=()) -> type[Table]:
