@@ -39,6 +39,7 @@ import numpy as np
 
 from ..core.constants import BFO_BIAS_HZ
 from ..core.errors import SolveError
+from ..inputs.model import Solver as SolverDefaults
 from ..models import aircraft
 from ..models.atmosphere import fl_to_m
 from ..models.dynamics import FlightModel
@@ -54,12 +55,13 @@ NP = 4  # parameters
 
 @dataclass(frozen=True)
 class TranscriptionOptions:
-    max_step_s: float = 10.0
-    steps_per_interval: int = 20
+    # the options a problem file sets default to its [solver] defaults (declared once, in inputs.model)
+    max_step_s: float = SolverDefaults.model_fields["max_step_s"].default
+    steps_per_interval: int = SolverDefaults.model_fields["steps_per_interval"].default
     glide_steps: int = 27
-    hessian: str = "gauss-newton"  # "gauss-newton" | "limited-memory" | "exact"
-    max_iter: int = 300
-    tol: float = 1e-8
+    hessian: str = SolverDefaults.model_fields["hessian"].default  # "gauss-newton" | "limited-memory" | "exact"
+    max_iter: int = SolverDefaults.model_fields["max_iter"].default
+    tol: float = SolverDefaults.model_fields["tol"].default
     acceptable_tol: float = 1e-5
     print_level: int = 0
     linear_solver: str = "mumps"
