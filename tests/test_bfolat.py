@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mh370nlp.bfolat.method import (
+from mh370nlp.bfolat import (
     OS_TAS_ECEF_M,
     TAS2015_BUDGET_KM2_S,
     BfoLatitudeError,

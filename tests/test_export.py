@@ -37,7 +37,7 @@ def sweep_dir(solution_doc, tmp_path):
 
 @pytest.fixture(scope="module")
 def bfolat_file(tmp_path_factory):
-    from mh370nlp.bfolat.method import bfo_latitude
+    from mh370nlp.bfolat import bfo_latitude
 
     p = tmp_path_factory.mktemp("bfolat") / "bfolat.json"
     bfo_latitude((0.0, 0.4), dt_s=120.0).write(p)

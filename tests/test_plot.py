@@ -11,7 +11,7 @@ import pytest
 from matplotlib.collections import PathCollection, PolyCollection
 from matplotlib.patches import Polygon
 
-from mh370nlp.bfolat.method import bfo_latitude
+from mh370nlp.bfolat import bfo_latitude
 from mh370nlp.cli.plot import add_plot_parser
 from mh370nlp.core.errors import Mh370Error
 from mh370nlp.plot import figures as plot

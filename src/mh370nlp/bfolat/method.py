@@ -1,98 +1,41 @@
-"""BFO-only latitude reconstruction of Niels Tas (v0.3, June 2015), METHOD.md section 8.
+"""The BFO-only latitude reconstruction itself: :func:`bfo_latitude` (METHOD.md section 8).
 
-An estimator of the aircraft's latitude from the BFOs alone, independent of the flight-dynamics NLP.
-
-**D(t).**  Each measured BFO is stripped of the terms that do not depend on the aircraft, every one taken from
-the foundation's BFO model (:mod:`mh370nlp.bfo`, Ashton eq. 2)::
-
-    D = BFO - dF_down(t) - (df_sat + df_AFC)(t) - df_bias
-
-which leaves the frequency-compensated Doppler ``D = dF_up + df_comp`` (at zero rate of climb).  Both parts of
-the uplink Doppler stay in ``D`` (aircraft and satellite motion): the method's definition of ``D`` needs them.
-With ``p`` and ``s`` the aircraft and the satellite measured from the nominal satellite
-``Os = (18155, 38063, 0) km`` (ECEF), Tas writes ``D = f / (c |p|) (p . v_s + s . (v_p - v_s))``; that equals
-``dF_up + df_comp`` when ``|p - s| = |p|`` (see :func:`tas_doppler_hz` and the ``d_model`` budget term).
-
-**Smooth fit.**  ``D(t)`` is a weighted least-squares polynomial in time through the six values, cubic by default
-(``d_fit="poly3"``: four parameters on six points, so it smooths rather than interpolates; the real data leave
-residuals of 0.5-3.8 Hz, inside the 7 Hz BFO noise).  ``d_fit="spline"`` is the cubic smoothing spline at the noise
-level (:class:`scipy.interpolate.UnivariateSpline`, weights ``1/sigma``, ``s = n``); on the real data it has no
-interior knot and is the same cubic.  ``"poly1"``..``"poly5"`` are offered (``poly5`` interpolates).
-
-**The p_z equation.**  With ``s . v_p ~ s_z v_pz`` (drops ``s_x v_px + s_y v_py``), ``|p| ~ |p(0)|`` and
-``(p - s) . v_s ~ (p - s)_x(0) v_sx + (p - s)_y(0) v_sy + (p - s)_z(t) v_sz``::
-
-    p_z v_sz + v_pz s_z = D c |p(0)| / f + s_z v_sz + (s_x(0) - p_x(0)) v_sx + (s_y(0) - p_y(0)) v_sy  =: R(t)
-
-solved for ``v_pz`` and integrated ``p_z(t + dt) = p_z(t) + dt v_pz(t)`` (explicit Euler as in the method, or
-classical RK4) from ``t = 0`` at the 19:41 BFO, starting at ``(lat0, lon0)`` at height ``h_m``.  ``f`` is the
-L-band uplink carrier, 1646.6525 MHz.  Since ``d(s_z p_z)/dt = s_z v_pz + v_sz p_z``, the equation is exactly
-``d(s_z p_z)/dt = R(t)``: an error ``dR`` in the right-hand side moves ``p_z`` by ``(1/s_z(t)) int_0^t dR dt'``
-and an error in ``p_z(0)`` grows by ``s_z(0)/s_z(t)``.  METHOD's growth factor ``exp(int v_sz/s_z dt)`` equals
-``s_z(t)/s_z(0)`` (the integrating factor); the satellite moves toward the equator all night (``v_sz < 0``), so it
-falls from 1 to about 0.33 and errors are *divided* by it, i.e. amplified about threefold by 00:19.
-
-**Height.**  The aircraft is taken at cruise, ``h_m = 10 668 m`` (FL350) by default, the same height for
-``p(0)``, for the inversion of ``p_z`` to geodetic latitude (WGS-84, Newton on ``Z = (N(1 - e^2) + h) sin(lat)``)
-and for the BTO arcs.  ``v_lat`` is the northward ground speed ``v_pz / cos(lat)`` in knots (negative: south).
+From ``D(t)`` (:mod:`.terms`, :mod:`.fit`) the p_z equation (:mod:`.integrate`) is integrated for each start
+latitude; the longitudes come from the BTO arcs, the bands from :mod:`.budget`, and the rows of the document
+(:mod:`.result`) are built here.
 
 **Longitude.**  At each handshake, the eastern crossing of the parallel ``lat(t)`` with the BTO arc
-(:func:`mh370nlp.bto.arc_longitudes`).  Where a handshake has no BTO (the 23:14 call) and along the 1-minute
+(:func:`mh370nlp.models.bto.arc_crossing`).  Where a handshake has no BTO (the 23:14 call) and along the 1-minute
 series, the BTO is interpolated in time (PCHIP through the measured BTOs); the handshake rows say which.
 
-**Error budget** (along the reconstructed path, in km^2/s, signed so that the exact equation reads
-``p_z v_sz + s_z v_pz = R + sum of the terms``):
+**Truncation.**  The run is repeated at ``dt/2`` and the difference, Richardson-scaled, is the integrator's
+truncation error (about 0.03 deg at 00:11 for Euler at 60 s, nil for RK4); it is added to ``lat_err``.
 
-* ``ignored``: ``-(s_x v_px + s_y v_py)``, the term dropped (Tas: below about 5);
-* ``p0``: ``(c/f) D (|p(t)| - |p(0)|)``, the cost of ``|p| ~ |p(0)|`` (Tas: below about 6);
-* ``fixed_ps_xy``: ``[(s - p)_x(t) - (s - p)_x(0)] v_sx + [(s - p)_y(t) - (s - p)_y(0)] v_sy``, the cost of fixing
-  ``(p - s)_x,y`` (Tas: below about 5, growing linearly);
-* ``d_model``: ``(c/f) |p| (D_Tas - (dF_up + df_comp))``, the difference between Tas's ``D`` and the foundation's
-  uplink plus compensation on the same path (``|p - s|`` vs ``|p|``, and ``Os`` vs the AES's nominal satellite).
-  Not in Tas's budget; reported separately and included in the band.
-
-``tas_total`` rebuilds Tas's total the way it is stated: the run's largest ``|ignored|`` plus the largest
-``|p0|`` plus the running largest ``|fixed_ps_xy|`` (Tas: about 11 at 19:41 rising to about 16 at 00:20).
-``total`` is the instantaneous ``sum |term|`` of all four; ``v_pz_err = total / s_z`` (and ``v_pz_rel_err``
-relative to ``|v_pz|``).
-
-**Latitude bands.**  ``lat_err`` is ``(int_0^t total dt') / s_z(t)`` converted to latitude, plus the integrator's
-truncation error (Richardson: the run repeated at ``dt/2``; about 0.03 deg at 00:11 for Euler at 60 s, nil for
-RK4).  ``lat_bias_est`` is the same integral of the *signed* sum: the estimated true-minus-reconstructed latitude
-(in the twin experiment it explains about 95 % of the error).  ``lat_err_fit`` is the band of a D(t) error equal to
-the fit's RMS residual held all night (it bounds the fit's misfit between the BFOs on noise-free data).
-Measurement noise is separate: ``lat_sigma_bfo`` is the 1-sigma latitude spread from independent BFO errors of
-``sigma_bfo_hz`` (the handshakes' 7 Hz by default), propagated exactly through the (linear) fit and integration;
-``dlat_dbias`` is the sensitivity to the BFO bias (about -2.8 deg per Hz at 00:11: the method's weak point).
-
-Times are s after 2014-03-07T00:00Z inside, ISO 8601 UTC in the results; units are in the names.
+**Noise.**  ``lat_sigma_bfo`` is the 1-sigma latitude spread from independent BFO errors of ``sigma_bfo_hz``
+(the handshakes' 7 Hz by default), propagated exactly through the (linear) fit and integration: each BFO's +1 Hz
+response is integrated beside ``p_z``; ``dlat_dbias`` is the sensitivity to the BFO bias (about -2.8 deg per Hz at
+00:11: the method's weak point).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, PchipInterpolator, UnivariateSpline
+from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
-from .. import __version__
-from ..core.constants import BFO_BIAS_HZ, C_M_S, DEG, F_UP_HZ, KT_M_S, WGS84_A_M, WGS84_B_M, WGS84_E2
-from ..core.errors import DomainError, Mh370Error
-from ..core.timebase import format_clock, format_utc, parse_utc
-from ..models import bfo, bto, geodesy
+from ..core.constants import BFO_BIAS_HZ, C_M_S, DEG, F_UP_HZ, KT_M_S
+from ..core.errors import DomainError
+from ..core.timebase import format_clock, format_utc
+from ..models import bto, geodesy
 from ..models.satellite import Ephemeris, ephemeris
-from ..results.documents import BFOLAT_KIND, document_text, write_document
-from ..results.io import json_safe
-
-SCHEMA_VERSION = "1.0"
-KIND = BFOLAT_KIND
-
-OS_TAS_ECEF_M = (18155.0e3, 38063.0e3, 0.0)
-"""Tas's origin Os, the nominal satellite, ECEF (m) (METHOD.md section 8)."""
+from .budget import budget_rows, budget_summary, error_budget
+from .fit import D_FITS, DFit, fit_d
+from .integrate import METHODS, hermite_at, integrate_linear, latitude_from_z, merge_times, time_grid
+from .result import BfoLatitudeResult, BfoLatitudeRun
+from .terms import OS_TAS_ECEF_M, BfoLatitudeError, Ping, d_terms, default_pings
 
 DEFAULT_H_M = 10668.0  # FL350 (35 000 ft), the cruise height used for p(0), the inversion and the arcs, m
 DEFAULT_LAT0_DEG = (0.0, 0.4, 0.8)
@@ -101,247 +44,8 @@ SERIES_STEP_S = 60.0  # the output series' resolution, s
 MAX_STEPS = 1_000_000  # refuse a step so small the loop would run for minutes
 MIN_SAT_Z_M = 50.0e3  # refuse when |s_z| falls below this: the method divides by s_z
 
-TAS2015_BUDGET_KM2_S = {
-    "ignored_max": 5.0,
-    "p0_max": 6.0,
-    "fixed_ps_xy_max": 5.0,
-    "total_start": 11.0,  # 19:41
-    "total_end": 16.0,  # 00:20
-}
-"""The magnitudes Tas (2015) states for his error budget (km^2/s), for comparison only; nothing computes with them."""
 
-D_FITS = ("poly1", "poly2", "poly3", "poly4", "poly5", "spline")
-METHODS = ("euler", "rk4")
-
-
-class BfoLatitudeError(Mh370Error, ValueError):
-    """Bad input to the BFO-only latitude method (a latitude outside [-90, 90], a non-positive step, ...)."""
-
-
-# -------------------------------------------------------------------------------------- inputs
-@dataclass(frozen=True)
-class Ping:
-    """One handshake as the method uses it: a BFO (Hz) and/or a BTO (us) at ``time_s``."""
-
-    name: str
-    time_s: float
-    bfo_hz: float | None = None
-    bto_us: float | None = None
-    sigma_bfo_hz: float = 7.0
-
-
-def default_pings(table=None, *, bfo_select: str = "bfo-only", bto_select: str = "arcs 2-7") -> list[Ping]:
-    """The six BFOs of the method (19:41 ... 00:11) and the BTOs of arcs 2-7, merged by name, in time order."""
-    from ..inputs.handshakes import load_handshakes
-
-    table = load_handshakes() if table is None else table
-    merged: dict[str, dict] = {}
-    for h in table.select(bfo_select):
-        merged[h.name] = {"name": h.name, "time_s": h.time_s, "bfo_hz": h.bfo_hz, "sigma_bfo_hz": h.sigma_bfo_hz}
-    for h in table.select(bto_select):
-        if h.bto_us is None:
-            continue
-        merged.setdefault(h.name, {"name": h.name, "time_s": h.time_s})["bto_us"] = h.bto_us
-    return sorted((Ping(**d) for d in merged.values()), key=lambda p: p.time_s)
-
-
-# ----------------------------------------------------------------------------------------- D(t)
-@dataclass(frozen=True)
-class DTerms:
-    """``D = BFO - dF_down - (df_sat + df_AFC) - df_bias`` at one burst (Hz), every removed term from :mod:`bfo`."""
-
-    time_s: float
-    bfo_hz: float
-    downlink_hz: float
-    sat_afc_hz: float
-    bias_hz: float
-
-    @property
-    def d_hz(self) -> float:
-        return self.bfo_hz - self.downlink_hz - self.sat_afc_hz - self.bias_hz
-
-
-def d_terms(t_s: float, bfo_hz: float, *, bias_hz: float = BFO_BIAS_HZ, eph=None, sat_afc=bfo.sat_afc_hz) -> DTerms:
-    """The frequency-compensated Doppler of one burst and the terms removed to get it (Ashton eq. 2 terms of
-    :func:`mh370nlp.bfo.bfo_terms`: ``downlink_hz``, ``sat_afc_hz``, ``bias_hz``)."""
-    return DTerms(
-        time_s=float(t_s),
-        bfo_hz=float(bfo_hz),
-        downlink_hz=float(bfo.downlink_doppler_hz(t_s, eph=eph)),
-        sat_afc_hz=float(sat_afc(t_s) if callable(sat_afc) else sat_afc),
-        bias_hz=float(bias_hz),
-    )
-
-
-def tas_doppler_hz(t_s, p_ecef, v_ecef, *, eph=None, origin=OS_TAS_ECEF_M, f_hz: float = F_UP_HZ):
-    """Tas's ``D = f / (c |p|) (p . v_s + s . (v_p - v_s))`` (Hz), p and s measured from ``origin``.  Numeric."""
-    eph_ = bfo._eph(eph)
-    s_abs, v_s = eph_.state(t_s)
-    o = [np.asarray(c, float) for c in origin]
-    p = [np.asarray(p_ecef[i], float) - o[i] for i in range(3)]
-    s = [np.asarray(s_abs[i], float) - o[i] for i in range(3)]
-    vp = [np.asarray(c, float) for c in v_ecef]
-    vs = [np.asarray(c, float) for c in v_s]
-    pn = np.sqrt(sum(c * c for c in p))
-    num = sum(p[i] * vs[i] + s[i] * (vp[i] - vs[i]) for i in range(3))
-    return f_hz / (C_M_S * pn) * num
-
-
-@dataclass(frozen=True)
-class DFit:
-    """The smooth fit ``D(t)`` (Hz) through the per-burst values; call it with times in s."""
-
-    kind: str
-    t0_s: float
-    times_s: tuple[float, ...]
-    d_hz: tuple[float, ...]
-    sigma_hz: tuple[float, ...]
-    _fn: Any = field(repr=False, compare=False, default=None)
-
-    def __call__(self, t_s):
-        return self._fn((np.asarray(t_s, float) - self.t0_s) / 3600.0)
-
-    @property
-    def residuals_hz(self) -> np.ndarray:
-        """Fit minus data at the bursts (Hz)."""
-        return self(np.array(self.times_s)) - np.array(self.d_hz)
-
-    def describe(self) -> str:
-        if self.kind == "spline":
-            return "cubic smoothing spline (scipy UnivariateSpline, weights 1/sigma, s = n), t in h after t0"
-        return f"weighted least-squares polynomial of degree {self.kind[4:]} in t (h after t0)"
-
-
-def fit_d(times_s, d_hz, *, kind: str = "poly3", sigma_hz=None, t0_s: float | None = None) -> DFit:
-    """The smooth fit through the D values (see the module docstring for the choices)."""
-    t = np.asarray(times_s, float)
-    d = np.asarray(d_hz, float)
-    sig = np.full_like(t, 7.0) if sigma_hz is None else np.asarray(sigma_hz, float) * np.ones_like(t)
-    if kind not in D_FITS:
-        raise BfoLatitudeError(f"unknown D(t) fit {kind!r}; choose one of {', '.join(D_FITS)}")
-    if np.any(~np.isfinite(d)) or np.any(~np.isfinite(t)):
-        raise BfoLatitudeError("BFO-derived D values must be finite")
-    if np.any(sig <= 0) or np.any(~np.isfinite(sig)):
-        raise BfoLatitudeError("BFO sigmas must be positive")
-    t0 = float(t[0]) if t0_s is None else float(t0_s)
-    x = (t - t0) / 3600.0
-    if kind == "spline":
-        if len(t) < 4:
-            raise BfoLatitudeError(f"the spline D(t) fit needs at least 4 BFOs, got {len(t)}")
-        spl = UnivariateSpline(x, d, w=1.0 / sig, k=3, s=float(len(t)))
-
-        def fn(xx):
-            return spl(xx)
-
-    else:
-        deg = int(kind[4:])
-        if len(t) < deg + 1:
-            raise BfoLatitudeError(f"a degree-{deg} D(t) fit needs at least {deg + 1} BFOs, got {len(t)}")
-        coef = np.polynomial.polynomial.polyfit(x, d, deg, w=1.0 / sig)
-
-        def fn(xx):
-            return np.polynomial.polynomial.polyval(xx, coef)
-
-    return DFit(kind, t0, tuple(map(float, t)), tuple(map(float, d)), tuple(map(float, sig)), fn)
-
-
-# ------------------------------------------------------------------------------------- geodesy
-def latitude_from_z(z_m, h_m: float) -> np.ndarray:
-    """Geodetic latitude (deg) of ECEF ``Z`` (m) at ellipsoidal height ``h_m``: Newton on
-    ``(N (1 - e^2) + h) sin(lat) = Z`` (derivative ``(M + h) cos(lat)``)."""
-    z = np.asarray(z_m, float)
-    if np.any(np.abs(z) > WGS84_B_M + h_m):
-        raise DomainError(f"p_z = {float(np.max(np.abs(z))) / 1e3:.0f} km lies beyond the pole at height {h_m:g} m")
-    lat = np.degrees(np.arcsin(np.clip(z / (WGS84_A_M + h_m), -1.0, 1.0)))
-    for _ in range(30):
-        n = geodesy.prime_vertical_radius_m(lat)
-        m = geodesy.meridian_radius_m(lat)
-        f = (n * (1.0 - WGS84_E2) + h_m) * np.sin(lat * DEG) - z
-        step = f / ((m + h_m) * np.maximum(np.cos(lat * DEG), 1e-12)) / DEG
-        lat = np.clip(lat - step, -90.0, 90.0)
-        if np.all(np.abs(step) < 1e-12):
-            break
-    return lat
-
-
-# ------------------------------------------------------------------------------------ results
-@dataclass(frozen=True)
-class BfoLatitudeRun:
-    """One start latitude: handshake rows, the 1-minute series and the error-budget series (lists of dicts)."""
-
-    lat0_deg: float
-    lon0_deg: float
-    bfo_bias_hz: float
-    h_m: float
-    handshakes: list[dict[str, Any]]
-    series: list[dict[str, Any]]
-    error_budget: list[dict[str, Any]]
-    budget_summary: dict[str, Any]
-
-    def handshake(self, name_or_clock: str) -> dict[str, Any]:
-        """The handshake row called ``name`` (``arc6``), or the one within 90 s of a clock time (``00:11``)."""
-        for h in self.handshakes:
-            if h["name"] == name_or_clock:
-                return h
-        try:
-            t = parse_utc(name_or_clock)
-        except ValueError:
-            t = None
-        if t is not None:
-            near = [h for h in self.handshakes if abs(parse_utc(h["time_utc"]) - t) <= 90.0]
-            if near:
-                return min(near, key=lambda h: abs(parse_utc(h["time_utc"]) - t))
-        raise KeyError(f"no handshake {name_or_clock!r}; have {', '.join(h['name'] for h in self.handshakes)}")
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "lat0_deg": self.lat0_deg,
-            "lon0_deg": self.lon0_deg,
-            "bfo_bias_hz": self.bfo_bias_hz,
-            "h_m": self.h_m,
-            "handshakes": self.handshakes,
-            "series": self.series,
-            "error_budget": self.error_budget,
-            "budget_summary": self.budget_summary,
-        }
-
-
-@dataclass(frozen=True)
-class BfoLatitudeResult:
-    """The BFO-only latitude reconstruction for each start latitude; ``to_dict()`` is the JSON document."""
-
-    settings: dict[str, Any]
-    d_values: list[dict[str, Any]]
-    runs: list[BfoLatitudeRun]
-    warnings: list[str] = field(default_factory=list)
-
-    def to_dict(self) -> dict[str, Any]:
-        return json_safe(
-            {
-                "schema_version": SCHEMA_VERSION,
-                "kind": KIND,
-                "method": self.settings,
-                "d_values": self.d_values,
-                "tas2015_budget_km2_s": dict(TAS2015_BUDGET_KM2_S),
-                "runs": [r.to_dict() for r in self.runs],
-                "warnings": list(self.warnings),
-                "software": {"name": "mh370nlp", "version": __version__},
-            }
-        )
-
-    def to_json(self, indent: int | None = 2) -> str:
-        return document_text(self.to_dict(), indent=indent)
-
-    def write(self, path: str | Path) -> Path:
-        """Validate against the shipped schema and write atomically."""
-        return write_document(path, self.to_dict())
-
-    def __str__(self) -> str:
-        return format_table(self)
-
-
-# ------------------------------------------------------------------------------- the estimator
-def _check_inputs(lat0_list, lon0_deg, bfo_bias_hz, dt_s, h_m, method, d_fit):
+def _check_inputs(lat0_list, lon0_deg, bfo_bias_hz, dt_s, h_m, method, d_fit) -> list[float]:
     if isinstance(lat0_list, str | bytes):
         raise BfoLatitudeError(f"lat0 must be a list of numbers, got {lat0_list!r}")
     try:
@@ -369,84 +73,36 @@ def _check_inputs(lat0_list, lon0_deg, bfo_bias_hz, dt_s, h_m, method, d_fit):
     return lats
 
 
-def _merge_times(*arrays, tol=1e-6):
-    t = np.sort(np.concatenate([np.atleast_1d(np.asarray(a, float)) for a in arrays]))
-    keep = np.concatenate([[True], np.diff(t) > tol])
-    return t[keep]
+def _d_value_rows(pings: Sequence[Ping], terms, fit: DFit, sig_b) -> list[dict[str, Any]]:
+    return [
+        {
+            "name": p.name,
+            "time_utc": format_utc(p.time_s),
+            "bfo_hz": d.bfo_hz,
+            "downlink_hz": d.downlink_hz,
+            "sat_afc_hz": d.sat_afc_hz,
+            "bias_hz": d.bias_hz,
+            "d_hz": d.d_hz,
+            "d_fit_hz": float(fit(p.time_s)),
+            "d_fit_residual_hz": float(fit(p.time_s) - d.d_hz),
+            "sigma_bfo_hz": float(s),
+        }
+        for p, d, s in zip(pings, terms, sig_b, strict=True)
+    ]
 
 
-def _grid(t0: float, t_end: float, dt: float, nodes) -> np.ndarray:
-    """t0 + k dt up to t_end, with ``nodes`` (the handshakes) and t_end inserted: no step exceeds dt."""
-    n = int(math.ceil((t_end - t0) / dt - 1e-9))
-    return _merge_times(np.minimum(t0 + dt * np.arange(n + 1), t_end), nodes, t_end)
+def _bto_function(bto_pings: Sequence[Ping]) -> Callable | None:
+    """BTO(t) for the longitudes: measured at BTO pings, PCHIP in time in between (None without BTOs)."""
+    if len(bto_pings) == 1:
+        b_only = float(bto_pings[0].bto_us)
 
+        def constant(t):
+            return np.full_like(np.asarray(t, float), b_only)
 
-def _integrate(grid, rhs, z0, method):
-    """Integrate the linear system dz/dt = a(t) - b(t) z on ``grid``; ``rhs(t) -> (a (len(t), m), b (len(t),))``
-    (the columns of ``z`` are independent right-hand sides sharing b).  Returns z and the slope at the nodes."""
-    a_n, b_n = rhs(grid)
-    if method == "rk4":
-        a_m, b_m = rhs(0.5 * (grid[:-1] + grid[1:]))
-    z = np.empty_like(a_n)
-    z[0] = z0
-    for k in range(len(grid) - 1):
-        h = grid[k + 1] - grid[k]
-        zk = z[k]
-        k1 = a_n[k] - b_n[k] * zk
-        if method == "euler":
-            z[k + 1] = zk + h * k1
-        else:
-            k2 = a_m[k] - b_m[k] * (zk + 0.5 * h * k1)
-            k3 = a_m[k] - b_m[k] * (zk + 0.5 * h * k2)
-            k4 = a_n[k + 1] - b_n[k + 1] * (zk + h * k3)
-            z[k + 1] = zk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return z, a_n - b_n[:, None] * z
-
-
-def _at(grid, z, slope, times):
-    """z at ``times``: the node value where a time is a node, cubic Hermite (with the slopes) in between."""
-    return CubicHermiteSpline(grid, z, slope, axis=0)(np.asarray(times, float))
-
-
-def budget_terms_km2_s(t_s, lat_deg, lon_deg, h_m, ve_m_s, vn_m_s, *, d_hz, p0_m, s0_m, eph=None,
-                       origin=OS_TAS_ECEF_M) -> dict[str, np.ndarray]:  # fmt: skip
-    """The approximation terms of the p_z equation along a path (km^2/s), signed so that the exact equation is
-    ``p_z v_sz + s_z v_pz = R + ignored + p0_approx + fixed_ps_xy + d_model + d_fit``.
-
-    ``d_hz`` is the D(t) the right-hand side R uses (the fit); ``p0_m``, ``s0_m`` the aircraft and satellite at
-    t = 0, measured from ``origin``.  ``d_fit`` = ``(c/f) |p| (dF_up + df_comp - d_hz)`` is the fit's misfit to the
-    path's own compensated Doppler (known only for a known path; zero when the fit is exact).  Also returns
-    ``u_hz`` (the foundation's dF_up + df_comp on the path), ``d_tas_hz`` and ``s_z_m``."""
-    eph_ = bfo._eph(eph)
-    t = np.asarray(t_s, float)
-    o = np.asarray(origin, float)
-    sa, vs = eph_.state(t)
-    s = np.array([np.asarray(sa[i], float) - o[i] for i in range(3)])
-    vs = np.array([np.asarray(c, float) for c in vs])
-    P = np.array(geodesy.geodetic_to_ecef(lat_deg, lon_deg, h_m), float)
-    V = np.array(geodesy.enu_to_ecef_vector(ve_m_s, vn_m_s, 0.0 * np.asarray(ve_m_s), lat_deg, lon_deg), float)
-    p = P - o[:, None]
-    pn = np.linalg.norm(p, axis=0)
-    p0, s0 = np.asarray(p0_m, float), np.asarray(s0_m, float)
-    cf = C_M_S / F_UP_HZ
-    u_hz = (
-        bfo.uplink_aircraft_hz(t, tuple(P), tuple(V), eph=eph_)
-        + bfo.uplink_satellite_hz(t, tuple(P), eph=eph_)
-        + bfo.compensation_hz(lat_deg, lon_deg, h_m, ve_m_s, vn_m_s)
-    )
-    d_tas = tas_doppler_hz(t, tuple(P), tuple(V), eph=eph_, origin=tuple(o))
-    km2 = 1e-6
-    return {
-        "ignored": -(s[0] * V[0] + s[1] * V[1]) * km2,
-        "p0_approx": cf * np.asarray(d_hz) * (pn - np.linalg.norm(p0)) * km2,
-        "fixed_ps_xy": (((s[0] - p[0]) - (s0[0] - p0[0])) * vs[0] + ((s[1] - p[1]) - (s0[1] - p0[1])) * vs[1]) * km2,
-        "d_model": cf * pn * (d_tas - u_hz) * km2,
-        "d_fit": cf * pn * (u_hz - np.asarray(d_hz)) * km2,
-        "u_hz": u_hz,
-        "d_tas_hz": d_tas,
-        "s_z_m": s[2],
-        "p_norm_m": pn,
-    }
+        return constant
+    if bto_pings:
+        return PchipInterpolator([p.time_s for p in bto_pings], [p.bto_us for p in bto_pings], extrapolate=True)
+    return None
 
 
 def bfo_latitude(
@@ -482,7 +138,7 @@ def bfo_latitude(
         t_end_s: end of the integration (default: the last ping, 00:19:29 with the default pings).
         sigma_bfo_hz: the BFO noise for ``lat_sigma_bfo_deg`` (default: each ping's, 7 Hz).
 
-    Raises :class:`BfoLatitudeError` for bad input, :class:`~mh370nlp.errors.DomainError` (or its
+    Raises :class:`BfoLatitudeError` for bad input, :class:`~mh370nlp.core.errors.DomainError` (or its
     ``EphemerisRangeError``) for times the ephemeris does not cover or a satellite too near the equator plane.
     """
     lats0 = _check_inputs(lat0_deg_list, lon0_deg, bfo_bias_hz, dt_s, h_m, method, d_fit)
@@ -514,21 +170,7 @@ def bfo_latitude(
     rms_resid = float(np.sqrt(np.mean(fit.residuals_hz**2)))
     if t_end > t_b[-1] + 1.0:
         warnings_.append(f"D(t) is extrapolated from the last BFO ({format_clock(t_b[-1])}) to {format_clock(t_end)}")
-    d_values = [
-        {
-            "name": p.name,
-            "time_utc": format_utc(p.time_s),
-            "bfo_hz": d.bfo_hz,
-            "downlink_hz": d.downlink_hz,
-            "sat_afc_hz": d.sat_afc_hz,
-            "bias_hz": d.bias_hz,
-            "d_hz": d.d_hz,
-            "d_fit_hz": float(fit(p.time_s)),
-            "d_fit_residual_hz": float(fit(p.time_s) - d.d_hz),
-            "sigma_bfo_hz": float(s),
-        }
-        for p, d, s in zip(bfo_pings, terms, sig_b, strict=True)
-    ]
+    d_values = _d_value_rows(bfo_pings, terms, fit, sig_b)
     # responses of the fit to +1 Hz at each BFO (the fit is linear in the data for a polynomial; refitting keeps
     # this right for the spline too)
     unit_fits = []
@@ -537,25 +179,16 @@ def bfo_latitude(
         dd[i] += 1.0
         unit_fits.append(fit_d(t_b, dd, kind=d_fit, sigma_hz=sig_b, t0_s=t0))
 
-    # --- BTO(t) for the longitudes: measured at BTO pings, PCHIP in time in between
-    bto_fn = None
-    if len(bto_pings) == 1:
-        b_only = float(bto_pings[0].bto_us)
-
-        def bto_fn(t):
-            return np.full_like(np.asarray(t, float), b_only)
-
-    elif bto_pings:
-        bto_fn = PchipInterpolator([p.time_s for p in bto_pings], [p.bto_us for p in bto_pings], extrapolate=True)
-    else:
+    bto_fn = _bto_function(bto_pings)
+    if bto_fn is None:
         warnings_.append("no BTO given: no longitudes")
 
     # --- time grids: the integration (dt, and dt/2 for the truncation estimate) and the 1-minute series
-    series_t = _merge_times(t0 + SERIES_STEP_S * np.arange(int(math.floor((t_end - t0) / SERIES_STEP_S)) + 1), t_end)
+    series_t = merge_times(t0 + SERIES_STEP_S * np.arange(int(math.floor((t_end - t0) / SERIES_STEP_S)) + 1), t_end)
     hs_pings = [p for p in pings if t0 - 1e-6 <= p.time_s <= t_end + 1e-6]
     hs_t = np.array([p.time_s for p in hs_pings])
-    grid = _grid(t0, t_end, dt_s, hs_t)
-    grid2 = _grid(t0, t_end, 0.5 * dt_s, hs_t)
+    grid = time_grid(t0, t_end, dt_s, hs_t)
+    grid2 = time_grid(t0, t_end, 0.5 * dt_s, hs_t)
 
     def sat(t):
         s_abs, v_s = eph_.state(t)
@@ -589,10 +222,10 @@ def bfo_latitude(
 
         z0 = np.zeros(len(unit_fits) + 2)
         z0[0] = p0[2]
-        z, slope = _integrate(grid, rhs, z0, method)
-        z2, slope2 = _integrate(grid2, lambda t, _r=rhs: _r(t, sens=False), z0[:1], method)
+        z, slope = integrate_linear(grid, rhs, z0, method)
+        z2, slope2 = integrate_linear(grid2, lambda t, _r=rhs: _r(t, sens=False), z0[:1], method)
         order = 1 if method == "euler" else 4
-        trunc = (z[:, 0] - _at(grid2, z2, slope2, grid)[:, 0]) * 2**order / (2**order - 1)  # Richardson, m
+        trunc = (z[:, 0] - hermite_at(grid2, z2, slope2, grid)[:, 0]) * 2**order / (2**order - 1)  # Richardson, m
         runs.append(
             _make_run(
                 lat0=lat0,
@@ -640,135 +273,81 @@ def bfo_latitude(
     return BfoLatitudeResult(settings, d_values, runs, warnings_)
 
 
-def _make_run(*, lat0, lon0, bias, h_m, eph, origin, t0, grid, z, slope, trunc, sig_b, fit, rms_resid, series_t,
-              hs_pings, bto_fn, p0, s0, warnings_) -> BfoLatitudeRun:  # fmt: skip
-    cf = C_M_S / F_UP_HZ
+def _latitude_block(zz, sl, tr, *, origin, h_m, sig_b) -> dict[str, np.ndarray]:
+    """Latitude, its rates and the per-node sensitivities from the state columns at some times."""
+    lat = latitude_from_z(zz[:, 0] + origin[2], h_m)
+    dzdlat = (geodesy.meridian_radius_m(lat) + h_m) * np.cos(lat * DEG) * DEG  # m per deg
+    return {
+        "lat": lat,
+        "pz": zz[:, 0],
+        "vpz": sl[:, 0],
+        "v_north": sl[:, 0] / np.cos(lat * DEG),
+        "sig": np.sqrt(np.sum((zz[:, 1:-1] * sig_b[None, :]) ** 2, axis=1)) / dzdlat,
+        "dbias": zz[:, -1] / dzdlat,
+        "trunc": np.abs(tr) / dzdlat,
+        "dzdlat": dzdlat,
+    }
 
-    def latitude_block(zz, sl, tr):
-        """Latitude, its rates and the per-node sensitivities from the state columns at some times."""
-        lat = latitude_from_z(zz[:, 0] + origin[2], h_m)
-        dzdlat = (geodesy.meridian_radius_m(lat) + h_m) * np.cos(lat * DEG) * DEG  # m per deg
-        return {
-            "lat": lat,
-            "pz": zz[:, 0],
-            "vpz": sl[:, 0],
-            "v_north": sl[:, 0] / np.cos(lat * DEG),
-            "sig": np.sqrt(np.sum((zz[:, 1:-1] * sig_b[None, :]) ** 2, axis=1)) / dzdlat,
-            "dbias": zz[:, -1] / dzdlat,
-            "trunc": np.abs(tr) / dzdlat,
-            "dzdlat": dzdlat,
-        }
 
-    trunc_spline = CubicHermiteSpline(grid, trunc, np.gradient(trunc, grid))
-    ser = latitude_block(_at(grid, z, slope, series_t), _at(grid, slope, np.gradient(slope, grid, axis=0), series_t),
-                         trunc_spline(series_t))  # fmt: skip
-    i_hs = np.searchsorted(grid, np.array([p.time_s for p in hs_pings]) - 1e-6)
-    hsb = latitude_block(z[i_hs], slope[i_hs], trunc[i_hs])
-
-    # longitude along the series from the (interpolated) BTO arcs
+def _series_longitudes(series_t, lat_deg, bto_fn, h_m: float, eph) -> np.ndarray:
+    """Longitude along the series from the (interpolated) BTO arcs; NaN where an arc misses the parallel."""
     lon_s = np.full(len(series_t), np.nan)
     if bto_fn is not None:
         b_s = bto_fn(series_t)
         for k, t in enumerate(series_t):
-            lo = bto.arc_crossing(float(t), float(b_s[k]), float(ser["lat"][k]), h_m, eph=eph)
+            lo = bto.arc_crossing(float(t), float(b_s[k]), float(lat_deg[k]), h_m, eph=eph)
             lon_s[k] = np.nan if lo is None else lo
+    return lon_s
+
+
+def _make_run(*, lat0, lon0, bias, h_m, eph, origin, t0, grid, z, slope, trunc, sig_b, fit, rms_resid, series_t,
+              hs_pings, bto_fn, p0, s0, warnings_) -> BfoLatitudeRun:  # fmt: skip
+    trunc_spline = CubicHermiteSpline(grid, trunc, np.gradient(trunc, grid))
+    ser = _latitude_block(hermite_at(grid, z, slope, series_t),
+                          hermite_at(grid, slope, np.gradient(slope, grid, axis=0), series_t),
+                          trunc_spline(series_t), origin=origin, h_m=h_m, sig_b=sig_b)  # fmt: skip
+    i_hs = np.searchsorted(grid, np.array([p.time_s for p in hs_pings]) - 1e-6)
+    hsb = _latitude_block(z[i_hs], slope[i_hs], trunc[i_hs], origin=origin, h_m=h_m, sig_b=sig_b)
+
+    lon_s = _series_longitudes(series_t, ser["lat"], bto_fn, h_m, eph)
     if np.any(np.isnan(lon_s)):
         warnings_.append(f"lat0 {lat0:g}: the BTO arcs miss lat(t) at {int(np.sum(np.isnan(lon_s)))} series times")
 
-    # --- the error budget along the reconstructed path (km^2/s)
-    lat_s = ser["lat"]
-    lon_u = np.degrees(np.unwrap(np.radians(lon_s))) if not np.any(np.isnan(lon_s)) else lon_s
-    dlon_dt = np.gradient(lon_u, series_t) if len(series_t) > 2 else np.zeros_like(lon_s)
-    ve = dlon_dt * DEG * (geodesy.prime_vertical_radius_m(lat_s) + h_m) * np.cos(lat_s * DEG)
     d_s = fit(series_t)
-    bt = budget_terms_km2_s(series_t, lat_s, lon_s, h_m, ve, ser["v_north"], d_hz=d_s, p0_m=p0, s0_m=s0, eph=eph,
-                            origin=tuple(origin))  # fmt: skip
-    terms = np.array([bt["ignored"], bt["p0_approx"], bt["fixed_ps_xy"], bt["d_model"]])
-    total = np.sum(np.abs(terms), axis=0)
-    signed = np.sum(terms, axis=0)
-    tas_total = np.nanmax(np.abs(terms[0])) + np.nanmax(np.abs(terms[1])) + np.fmax.accumulate(np.abs(terms[2]))
-    fit_band = cf * bt["p_norm_m"] * rms_resid * 1e-6  # km^2/s: the fit's RMS residual held all night
-    sz = bt["s_z_m"]
-    _, vs = eph.state(series_t)
-    vsz = np.asarray(vs[2], float)
-
-    def cumtrapz(y):
-        out = np.zeros_like(y)
-        out[1:] = np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(series_t))
-        return out
-
-    per_deg = sz * ser["dzdlat"]
-    lat_err_model = cumtrapz(total * 1e6) / per_deg
-    lat_err = lat_err_model + ser["trunc"]
-    lat_err_fit = cumtrapz(fit_band * 1e6) / per_deg
-    lat_bias = cumtrapz(signed * 1e6) / per_deg
-    integrating = np.exp(cumtrapz(vsz / sz))
-    v_pz_err = total * 1e6 / np.abs(sz)
-
+    b = error_budget(series_t, ser["lat"], lon_s, ser["v_north"], ser["dzdlat"], h_m=h_m, d_hz=d_s,
+                     rms_resid_hz=rms_resid, p0_m=p0, s0_m=s0, eph=eph, origin=origin)  # fmt: skip
+    lat_err = b.lat_err_model_deg + ser["trunc"]
     series = [
         {
             "time_utc": format_utc(t),
             "t_rel_s": float(t - t0),
-            "lat_deg": float(lat_s[k]),
+            "lat_deg": float(ser["lat"][k]),
             "lon_deg": float(lon_s[k]),
             "v_lat_kt": float(ser["v_north"][k] / KT_M_S),
             "lat_err_deg": float(lat_err[k]),
-            "lat_err_fit_deg": float(lat_err_fit[k]),
+            "lat_err_fit_deg": float(b.lat_err_fit_deg[k]),
             "lat_sigma_bfo_deg": float(ser["sig"][k]),
-            "lat_bias_est_deg": float(lat_bias[k]),
+            "lat_bias_est_deg": float(b.lat_bias_deg[k]),
             "p_z_km": float(ser["pz"][k] / 1e3),
             "v_pz_m_s": float(ser["vpz"][k]),
             "d_fit_hz": float(d_s[k]),
         }
         for k, t in enumerate(series_t)
     ]
-    budget = [
-        {
-            "time_utc": format_utc(t),
-            "t_rel_s": float(t - t0),
-            "s_z_km": float(sz[k] / 1e3),
-            "v_sz_m_s": float(vsz[k]),
-            "ignored_sxy_vpxy_km2_s": float(terms[0][k]),
-            "p0_approx_km2_s": float(terms[1][k]),
-            "fixed_ps_xy_km2_s": float(terms[2][k]),
-            "d_model_km2_s": float(terms[3][k]),
-            "signed_sum_km2_s": float(signed[k]),
-            "total_km2_s": float(total[k]),
-            "tas_total_km2_s": float(tas_total[k]),
-            "d_fit_band_km2_s": float(fit_band[k]),
-            "v_pz_err_m_s": float(v_pz_err[k]),
-            "v_pz_rel_err": float(v_pz_err[k] / abs(ser["vpz"][k])) if ser["vpz"][k] != 0 else None,
-            "tas_v_pz_err_m_s": float(tas_total[k] * 1e6 / abs(sz[k])),
-            "growth_integrating_factor": float(integrating[k]),
-            "error_growth_factor": float(1.0 / integrating[k]),
-        }
-        for k, t in enumerate(series_t)
-    ]
-    summary = {
-        "max_abs_ignored_km2_s": float(np.nanmax(np.abs(terms[0]))),
-        "max_abs_p0_approx_km2_s": float(np.nanmax(np.abs(terms[1]))),
-        "max_abs_fixed_ps_xy_km2_s": float(np.nanmax(np.abs(terms[2]))),
-        "max_abs_d_model_km2_s": float(np.nanmax(np.abs(terms[3]))),
-        "tas_total_start_km2_s": float(tas_total[0]),
-        "tas_total_end_km2_s": float(tas_total[-1]),
-        "total_start_km2_s": float(total[0]),
-        "total_end_km2_s": float(total[-1]),
-        "error_growth_factor_end": float(1.0 / integrating[-1]),
-    }
 
     # --- handshakes: nodes of the grid; the band is read off the series (handshakes fall between its nodes)
     rows = []
     for j, p in enumerate(hs_pings):
         t = float(grid[i_hs[j]])
         if p.bto_us is not None:
-            b, src = float(p.bto_us), "measured"
+            bto_us, src = float(p.bto_us), "measured"
         elif bto_fn is not None:
-            b, src = float(bto_fn(t)), "interpolated"
+            bto_us, src = float(bto_fn(t)), "interpolated"
         else:
-            b, src = None, None
+            bto_us, src = None, None
         lat = float(hsb["lat"][j])
-        lon = bto.arc_crossing(t, b, lat, h_m, eph=eph) if b is not None else None
-        model = float(np.interp(t, series_t, lat_err_model))
+        lon = bto.arc_crossing(t, bto_us, lat, h_m, eph=eph) if bto_us is not None else None
+        model = float(np.interp(t, series_t, b.lat_err_model_deg))
         rows.append(
             {
                 "name": p.name,
@@ -779,70 +358,16 @@ def _make_run(*, lat0, lon0, bias, h_m, eph, origin, t0, grid, z, slope, trunc, 
                 "v_lat_kt": float(hsb["v_north"][j] / KT_M_S),
                 "lat_err_deg": model + float(hsb["trunc"][j]),
                 "lat_trunc_err_deg": float(hsb["trunc"][j]),
-                "lat_err_fit_deg": float(np.interp(t, series_t, lat_err_fit)),
+                "lat_err_fit_deg": float(np.interp(t, series_t, b.lat_err_fit_deg)),
                 "lat_sigma_bfo_deg": float(hsb["sig"][j]),
-                "lat_bias_est_deg": float(np.interp(t, series_t, lat_bias)),
+                "lat_bias_est_deg": float(np.interp(t, series_t, b.lat_bias_deg)),
                 "dlat_dbias_deg_per_hz": float(hsb["dbias"][j]),
                 "p_z_km": float(hsb["pz"][j] / 1e3),
                 "bfo_hz": p.bfo_hz,
                 "bfo_used": p.bfo_hz is not None,
-                "bto_us": b,
+                "bto_us": bto_us,
                 "bto_source": src,
             }
         )
-    return BfoLatitudeRun(lat0, lon0, bias, h_m, rows, series, budget, summary)
-
-
-# ------------------------------------------------------------------------------------ printing
-def format_table(res: BfoLatitudeResult) -> str:
-    """A readable summary: the D values, then per start latitude the handshake rows and the budget."""
-    m = res.settings
-    out = [
-        f"BFO-only latitude (Tas 2015): bias {m['bfo_bias_hz']:g} Hz, height {m['h_m']:g} m, {m['integrator']} "
-        f"dt {m['dt_s']:g} s, D(t) fit {m['d_fit']}, ephemeris {m['ephemeris']}, t0 {m['t0_utc'][11:19]} UTC",
-        "D = BFO - dF_down - (df_sat+df_AFC) - bias (Hz):",
-        f"  {'handshake':<9} {'UTC':<8} {'BFO':>5} {'down':>7} {'sat+AFC':>7} {'D':>7} {'D fit':>7} {'resid':>6}",
-    ]
-    for d in res.d_values:
-        out.append(
-            f"  {d['name']:<9} {d['time_utc'][11:19]:<8} {d['bfo_hz']:>5.0f} {d['downlink_hz']:>7.2f} "
-            f"{d['sat_afc_hz']:>7.2f} {d['d_hz']:>7.2f} {d['d_fit_hz']:>7.2f} {d['d_fit_residual_hz']:>6.2f}"
-        )
-    for r in res.runs:
-        b = r.budget_summary
-        out += [
-            "",
-            f"lat0 = {r.lat0_deg:g} deg N, lon0 = {r.lon0_deg:g} deg E",
-            f"  {'handshake':<9} {'UTC':<8} {'lat deg':>8} {'lon deg E':>9} {'v_lat kt':>8} {'+-model':>8} "
-            f"{'+-fit':>6} {'+-BFO 1s':>8} {'bias est':>8} {'dlat/dbias':>10}",
-        ]
-        for h in r.handshakes:
-            lon = (
-                "-"
-                if h["lon_deg"] is None
-                else f"{h['lon_deg']:.3f}" + ("*" if h["bto_source"] == "interpolated" else "")
-            )
-            out.append(
-                f"  {h['name']:<9} {h['time_utc'][11:19]:<8} {h['lat_deg']:>8.3f} {lon:>9} {h['v_lat_kt']:>8.1f} "
-                f"{h['lat_err_deg']:>8.2f} {h['lat_err_fit_deg']:>6.2f} {h['lat_sigma_bfo_deg']:>8.2f} "
-                f"{h['lat_bias_est_deg']:>+8.2f} {h['dlat_dbias_deg_per_hz']:>10.3f}"
-            )
-        out.append(
-            f"  budget (km2/s): max |ignored| {b['max_abs_ignored_km2_s']:.2f} (Tas <5), max |p0| "
-            f"{b['max_abs_p0_approx_km2_s']:.2f} (<6), max |fixed (p-s)xy| {b['max_abs_fixed_ps_xy_km2_s']:.2f} (<5), "
-            f"max |D model| {b['max_abs_d_model_km2_s']:.2f} (not in Tas)"
-        )
-        out.append(
-            f"  Tas-style total {b['tas_total_start_km2_s']:.1f} -> {b['tas_total_end_km2_s']:.1f} km2/s "
-            f"(Tas ~11 -> ~16); error growth factor s_z(0)/s_z(t) at the end {b['error_growth_factor_end']:.2f}"
-        )
-    out.append("")
-    out.append(
-        "(lon*: on an interpolated BTO.  Bands in deg of latitude: +-model, the computed approximation budget plus "
-        "the integrator's truncation; +-fit, a D(t) error of the fit's RMS residual all night; +-BFO 1s, independent "
-        "BFO noise of sigma_bfo; bias est, the signed budget's estimate of true minus reconstructed; dlat/dbias, deg "
-        "per Hz of BFO bias)"
-    )
-    for w in res.warnings:
-        out.append(f"warning: {w}")
-    return "\n".join(out)
+    budget = budget_rows(b, ser["vpz"], t0)
+    return BfoLatitudeRun(lat0, lon0, bias, h_m, rows, series, budget, budget_summary(b))

@@ -45,4 +45,6 @@ GEO_RADIUS_M = 42_164_000.0  # geostationary orbit radius, m
 
 # --- the event times of the night (s after 2014-03-07T00:00Z)
 T_RADAR_S = 18 * 3600.0 + 22 * 60.0  # last military radar fix 18:22:00
+RADAR_FIX_LAT_DEG = 6.0 + 36.0 / 60.0 + 15.0 / 3600.0  # its position, N6 36' 15" (METHOD.md section 6), deg N
+RADAR_FIX_LON_DEG = 96.0 + 33.0 / 60.0 + 14.0 / 3600.0  # E96 33' 14", deg E
 T7_S = 86400.0 + 19 * 60.0 + 29.416  # 00:19:29.416, the 7th arc (fuel exhaustion)

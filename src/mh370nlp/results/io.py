@@ -85,8 +85,13 @@ def make_output_folder(path: str | Path) -> Path:
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file and a rename (atomic on POSIX), after
+    """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename (atomic on POSIX), after
     :func:`check_output_path`.  The file gets the user's umask permissions."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """:func:`atomic_write_text` for bytes (a PNG, a PDF)."""
     path = check_output_path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -94,8 +99,8 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     except OSError as exc:
         raise OutputPathError(path, f"cannot write: {exc.strerror or exc}") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         umask = os.umask(0)

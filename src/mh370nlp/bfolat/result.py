@@ -1,0 +1,150 @@
+"""The results of the BFO-only latitude method: one run per start latitude, the result and its document.
+
+:meth:`BfoLatitudeResult.to_dict` is the document of kind ``mh370nlp.bfo_latitude`` (schema
+``bfo_latitude.schema.json``); :meth:`BfoLatitudeResult.write` validates and writes it through
+:func:`mh370nlp.results.documents.write_document`; ``str()`` is the table the CLI prints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..core.timebase import parse_utc
+from ..results.documents import BFOLAT_KIND, document_text, write_document
+from ..results.io import json_safe
+from .budget import TAS2015_BUDGET_KM2_S
+
+SCHEMA_VERSION = "1.0"
+KIND = BFOLAT_KIND
+
+
+@dataclass(frozen=True)
+class BfoLatitudeRun:
+    """One start latitude: handshake rows, the 1-minute series and the error-budget series (lists of dicts)."""
+
+    lat0_deg: float
+    lon0_deg: float
+    bfo_bias_hz: float
+    h_m: float
+    handshakes: list[dict[str, Any]]
+    series: list[dict[str, Any]]
+    error_budget: list[dict[str, Any]]
+    budget_summary: dict[str, Any]
+
+    def handshake(self, name_or_clock: str) -> dict[str, Any]:
+        """The handshake row called ``name`` (``arc6``), or the one within 90 s of a clock time (``00:11``)."""
+        for h in self.handshakes:
+            if h["name"] == name_or_clock:
+                return h
+        try:
+            t = parse_utc(name_or_clock)
+        except ValueError:
+            t = None
+        if t is not None:
+            near = [h for h in self.handshakes if abs(parse_utc(h["time_utc"]) - t) <= 90.0]
+            if near:
+                return min(near, key=lambda h: abs(parse_utc(h["time_utc"]) - t))
+        raise KeyError(f"no handshake {name_or_clock!r}; have {', '.join(h['name'] for h in self.handshakes)}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "lat0_deg": self.lat0_deg,
+            "lon0_deg": self.lon0_deg,
+            "bfo_bias_hz": self.bfo_bias_hz,
+            "h_m": self.h_m,
+            "handshakes": self.handshakes,
+            "series": self.series,
+            "error_budget": self.error_budget,
+            "budget_summary": self.budget_summary,
+        }
+
+
+@dataclass(frozen=True)
+class BfoLatitudeResult:
+    """The BFO-only latitude reconstruction for each start latitude; ``to_dict()`` is the JSON document."""
+
+    settings: dict[str, Any]
+    d_values: list[dict[str, Any]]
+    runs: list[BfoLatitudeRun]
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return json_safe(
+            {
+                "schema_version": SCHEMA_VERSION,
+                "kind": KIND,
+                "method": self.settings,
+                "d_values": self.d_values,
+                "tas2015_budget_km2_s": dict(TAS2015_BUDGET_KM2_S),
+                "runs": [r.to_dict() for r in self.runs],
+                "warnings": list(self.warnings),
+                "software": {"name": "mh370nlp", "version": __version__},
+            }
+        )
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return document_text(self.to_dict(), indent=indent)
+
+    def write(self, path: str | Path) -> Path:
+        """Validate against the shipped schema and write atomically."""
+        return write_document(path, self.to_dict())
+
+    def __str__(self) -> str:
+        return format_table(self)
+
+
+def format_table(res: BfoLatitudeResult) -> str:
+    """A readable summary: the D values, then per start latitude the handshake rows and the budget."""
+    m = res.settings
+    out = [
+        f"BFO-only latitude (Tas 2015): bias {m['bfo_bias_hz']:g} Hz, height {m['h_m']:g} m, {m['integrator']} "
+        f"dt {m['dt_s']:g} s, D(t) fit {m['d_fit']}, ephemeris {m['ephemeris']}, t0 {m['t0_utc'][11:19]} UTC",
+        "D = BFO - dF_down - (df_sat+df_AFC) - bias (Hz):",
+        f"  {'handshake':<9} {'UTC':<8} {'BFO':>5} {'down':>7} {'sat+AFC':>7} {'D':>7} {'D fit':>7} {'resid':>6}",
+    ]
+    for d in res.d_values:
+        out.append(
+            f"  {d['name']:<9} {d['time_utc'][11:19]:<8} {d['bfo_hz']:>5.0f} {d['downlink_hz']:>7.2f} "
+            f"{d['sat_afc_hz']:>7.2f} {d['d_hz']:>7.2f} {d['d_fit_hz']:>7.2f} {d['d_fit_residual_hz']:>6.2f}"
+        )
+    for r in res.runs:
+        b = r.budget_summary
+        out += [
+            "",
+            f"lat0 = {r.lat0_deg:g} deg N, lon0 = {r.lon0_deg:g} deg E",
+            f"  {'handshake':<9} {'UTC':<8} {'lat deg':>8} {'lon deg E':>9} {'v_lat kt':>8} {'+-model':>8} "
+            f"{'+-fit':>6} {'+-BFO 1s':>8} {'bias est':>8} {'dlat/dbias':>10}",
+        ]
+        for h in r.handshakes:
+            lon = (
+                "-"
+                if h["lon_deg"] is None
+                else f"{h['lon_deg']:.3f}" + ("*" if h["bto_source"] == "interpolated" else "")
+            )
+            out.append(
+                f"  {h['name']:<9} {h['time_utc'][11:19]:<8} {h['lat_deg']:>8.3f} {lon:>9} {h['v_lat_kt']:>8.1f} "
+                f"{h['lat_err_deg']:>8.2f} {h['lat_err_fit_deg']:>6.2f} {h['lat_sigma_bfo_deg']:>8.2f} "
+                f"{h['lat_bias_est_deg']:>+8.2f} {h['dlat_dbias_deg_per_hz']:>10.3f}"
+            )
+        out.append(
+            f"  budget (km2/s): max |ignored| {b['max_abs_ignored_km2_s']:.2f} (Tas <5), max |p0| "
+            f"{b['max_abs_p0_approx_km2_s']:.2f} (<6), max |fixed (p-s)xy| {b['max_abs_fixed_ps_xy_km2_s']:.2f} (<5), "
+            f"max |D model| {b['max_abs_d_model_km2_s']:.2f} (not in Tas)"
+        )
+        out.append(
+            f"  Tas-style total {b['tas_total_start_km2_s']:.1f} -> {b['tas_total_end_km2_s']:.1f} km2/s "
+            f"(Tas ~11 -> ~16); error growth factor s_z(0)/s_z(t) at the end {b['error_growth_factor_end']:.2f}"
+        )
+    out.append("")
+    out.append(
+        "(lon*: on an interpolated BTO.  Bands in deg of latitude: +-model, the computed approximation budget plus "
+        "the integrator's truncation; +-fit, a D(t) error of the fit's RMS residual all night; +-BFO 1s, independent "
+        "BFO noise of sigma_bfo; bias est, the signed budget's estimate of true minus reconstructed; dlat/dbias, deg "
+        "per Hz of BFO bias)"
+    )
+    for w in res.warnings:
+        out.append(f"warning: {w}")
+    return "\n".join(out)
