@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from mh370nlp.core.errors import Mh370Error
-from mh370nlp.export import formats as ex
+import mh370nlp.export as ex
 
 from .conftest import write_sweep_folder
 

@@ -147,6 +147,11 @@ class ResultInput:
         return list(self.doc.get("solutions", [])) if self.kind == SWEEP_KIND else []
 
     @property
+    def runs(self) -> list[dict[str, Any]]:
+        """The BFO-latitude runs it holds (none for a solution or a sweep)."""
+        return list(self.doc.get("runs", [])) if self.kind == BFOLAT_KIND else []
+
+    @property
     def name(self) -> str:
         if self.kind == BFOLAT_KIND:
             return str(self.doc.get("method", {}).get("name", "bfo-latitude"))
