@@ -14,7 +14,7 @@ from matplotlib.patches import Polygon
 from mh370nlp.bfolat import bfo_latitude
 from mh370nlp.cli.plot import add_plot_parser
 from mh370nlp.core.errors import Mh370Error
-from mh370nlp.plot import figures as plot
+import mh370nlp.plot as plot
 
 from .conftest import write_sweep_folder
 
@@ -64,7 +64,9 @@ def _check_map(ax, solutions):
     for arc in plot.artists(ax, "bto-arc"):
         assert np.isfinite(arc.get_xdata()).sum() > 10
     (radar,) = plot.artists(ax, "radar-fix")
-    assert radar.get_xdata()[0] == pytest.approx(96.5539) and radar.get_ydata()[0] == pytest.approx(6.6042)
+    assert radar.get_xdata()[0] == pytest.approx(96 + 33 / 60 + 14 / 3600) and radar.get_ydata()[0] == pytest.approx(
+        6 + 36 / 60 + 15 / 3600
+    )
     traj = plot.artists(ax, "trajectory")
     assert len(traj) == len(solutions)
     for line, s in zip(traj, solutions, strict=True):
