@@ -22,6 +22,7 @@ from mh370nlp.bfolat import (
     fit_d,
     tas_doppler_hz,
 )
+from mh370nlp.cli.main import main
 from mh370nlp.core.constants import KT_M_S
 from mh370nlp.models import bfo, bto, geodesy
 from mh370nlp.models.satellite import ephemeris
@@ -277,22 +278,9 @@ def test_api_rejects_bad_input(kwargs):
         bfo_latitude(**kwargs)
 
 
-def _cli_main():
-    """The real ``mh370nlp`` entry once ``bfo-latitude`` is registered in cli.py, else the standalone one."""
-    from mh370nlp.cli import main as cli
-
-    parser = cli.build_parser()
-    sub = next(a for a in parser._actions if getattr(a, "choices", None) and "arcs" in a.choices)
-    if "bfo-latitude" in sub.choices:
-        return cli.main
-    from mh370nlp.cli.bfolat import main
-
-    return main
-
-
 def test_cli_writes_schema_valid_json(tmp_path, capsys):
     out = tmp_path / "out" / "bfo_latitude.json"
-    rc = _cli_main()(["bfo-latitude", "--lat0", "0,0.4,0.8", "--lon0", "94", "--bfo-bias", "150", "--dt-s", "60",
+    rc = main(["bfo-latitude", "--lat0", "0,0.4,0.8", "--lon0", "94", "--bfo-bias", "150", "--dt-s", "60",
                       "-o", str(out)])  # fmt: skip
     assert rc == 0
     text = capsys.readouterr().out
@@ -328,11 +316,7 @@ def test_cli_writes_schema_valid_json(tmp_path, capsys):
 )
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, args, needle):
     out = tmp_path / "x.json"
-    try:
-        rc = _cli_main()(["bfo-latitude", *args, "-o", str(out)])
-    except SystemExit as exc:  # argparse errors raise through cli.main
-        rc = exc.code
-    assert rc == 2
+    assert main(["bfo-latitude", *args, "-o", str(out)]) == 2
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and err[0].startswith("mh370nlp: error:") and needle in err[0], err
     assert not out.exists()

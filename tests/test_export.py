@@ -3,7 +3,6 @@ CSV (one row per handshake), the BFO-latitude file, a sweep folder, the CLI and 
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
@@ -12,8 +11,9 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from mh370nlp.core.errors import Mh370Error
 import mh370nlp.export as ex
+from mh370nlp.cli.main import main
+from mh370nlp.core.errors import Mh370Error
 
 from .conftest import write_sweep_folder
 
@@ -304,27 +304,20 @@ def test_bad_inputs_raise_one_line_errors(solution_doc, solution_file, tmp_path)
     assert not list(tmp_path.glob(".*.tmp"))  # no temporary file left behind
 
 
-def _main(argv):
-    from mh370nlp.cli.export import add_export_parser
-
-    p = argparse.ArgumentParser(prog="mh370nlp")
-    add_export_parser(p.add_subparsers(dest="command", required=True))
-    args = p.parse_args(argv)
-    try:
-        return args.func(args)
-    except Mh370Error as exc:
-        print(f"mh370nlp: error: {exc}")
-        return 2
-
-
 def test_cli(solution_file, tmp_path, capsys):
     out = tmp_path / "cli.kml"
-    assert _main(["export", str(solution_file), "--format", "kml", "-o", str(out)]) == 0
+    assert main(["export", str(solution_file), "--format", "kml", "-o", str(out)]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
     parse_kml(out)
-    assert _main(["export", str(solution_file), "-o", str(tmp_path / "cli.csv"), "-q"]) == 0
+    assert main(["export", str(solution_file), "-o", str(tmp_path / "cli.csv"), "-q"]) == 0
     assert capsys.readouterr().out == ""
-    assert _main(["export", str(tmp_path / "missing.json"), "-o", str(tmp_path / "m.geojson")]) == 2
-    assert "missing.json" in capsys.readouterr().out
-    with pytest.raises(SystemExit):
-        _main(["export", str(solution_file), "--format", "shp", "-o", str(tmp_path / "x")])
+    assert main(["export", str(tmp_path / "missing.json"), "-o", str(tmp_path / "m.geojson")]) == 2
+    (err,) = capsys.readouterr().err.splitlines()
+    assert err.startswith("mh370nlp: error:") and "missing.json" in err
+    assert main(["export", str(solution_file), "--format", "shp", "-o", str(tmp_path / "x")]) == 2
+    (err,) = capsys.readouterr().err.splitlines()
+    assert err.startswith("mh370nlp: error: export:") and "--format" in err and "shp" in err
+    assert main(["export", str(solution_file), "-o", str(tmp_path / "x.out")]) == 2
+    (err,) = capsys.readouterr().err.splitlines()
+    assert "x.out" in err and "--format" in err
+    assert not (tmp_path / "m.geojson").exists() and not (tmp_path / "x").exists()

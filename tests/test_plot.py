@@ -11,10 +11,10 @@ import pytest
 from matplotlib.collections import PathCollection, PolyCollection
 from matplotlib.patches import Polygon
 
-from mh370nlp.bfolat import bfo_latitude
-from mh370nlp.cli.plot import add_plot_parser
-from mh370nlp.core.errors import Mh370Error
 import mh370nlp.plot as plot
+from mh370nlp.bfolat import bfo_latitude
+from mh370nlp.cli.main import main
+from mh370nlp.core.errors import Mh370Error
 
 from .conftest import write_sweep_folder
 
@@ -134,16 +134,15 @@ def test_save_formats(tmp_path, solution_file, ext, magic):
 
 
 def test_cli(tmp_path, bfolat_file, sweep_dir, capsys):
-    import argparse
-
-    p = argparse.ArgumentParser()
-    add_plot_parser(p.add_subparsers(dest="command"))
     for i, src in enumerate((bfolat_file, sweep_dir)):
         out = tmp_path / f"f{i}.png"
-        args = p.parse_args(["plot", str(src), "-o", str(out)])
-        assert args.func(args) == 0
-        assert out.stat().st_size > 1000
+        assert main(["plot", str(src), "-o", str(out)]) == 0
+        assert out.read_bytes().startswith(b"\x89PNG") and out.stat().st_size > 1000
     assert "wrote" in capsys.readouterr().out
+    assert not list(tmp_path.glob(".*.tmp"))  # written atomically: no temporary file left
+    assert main(["plot", str(bfolat_file), "-o", str(tmp_path / "f.gif")]) == 2
+    (err,) = capsys.readouterr().err.splitlines()
+    assert err.startswith("mh370nlp: error:") and "f.gif" in err and ".png" in err
 
 
 def test_bad_input(tmp_path, solution_file):

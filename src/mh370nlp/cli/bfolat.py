@@ -1,19 +1,19 @@
 """``mh370nlp bfo-latitude``: the BFO-only latitude reconstruction (Tas 2015), a table and the JSON document.
 
 Every input fault is one line ``mh370nlp: error: ...`` with exit status 2: the value checks raise
-:class:`~mh370nlp.bfolat.BfoLatitudeError` (an :class:`~mh370nlp.errors.Mh370Error`), and argparse's own errors
-inside this subcommand (a missing value, an unknown option) are printed on one line too.
+:class:`~mh370nlp.bfolat.BfoLatitudeError` (an :class:`~mh370nlp.core.errors.Mh370Error`); a bad ``-o`` is refused
+before the integration starts.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 
-from ..core.errors import Mh370Error
-
-EXIT_USAGE = 2
+from ..bfolat import D_FITS, METHODS, BfoLatitudeError, bfo_latitude
+from ..core.constants import FT_M
+from ..core.timebase import parse_utc
+from ..models.satellite import EPHEMERIDES
+from ..results.io import check_output_path
 
 
 def _number(text: str, what: str) -> float:
@@ -22,16 +22,12 @@ def _number(text: str, what: str) -> float:
     except (TypeError, ValueError):
         v = math.nan
     if not math.isfinite(v):
-        from ..bfolat.method import BfoLatitudeError
-
         raise BfoLatitudeError(f"{what}: expected a number, got {text!r}")
     return v
 
 
 def parse_lat0(text: str) -> list[float]:
     """``"0,0.4,0.8"`` -> [0.0, 0.4, 0.8], each within [-90, 90]; :class:`BfoLatitudeError` otherwise."""
-    from ..bfolat.method import BfoLatitudeError
-
     parts = [p.strip() for p in str(text).split(",")]
     if not parts or any(p == "" for p in parts):
         raise BfoLatitudeError(f"--lat0: expected comma-separated latitudes in deg N, got {text!r}")
@@ -43,10 +39,6 @@ def parse_lat0(text: str) -> list[float]:
 
 
 def cmd_bfo_latitude(args) -> int:
-    from ..bfolat.method import BfoLatitudeError, bfo_latitude
-    from ..core.constants import FT_M
-    from ..core.timebase import parse_utc
-
     lat0 = parse_lat0(args.lat0)
     lon0 = _number(args.lon0, "--lon0")
     bias = _number(args.bfo_bias, "--bfo-bias")
@@ -60,6 +52,8 @@ def cmd_bfo_latitude(args) -> int:
             t_end = parse_utc(args.t_end)
         except ValueError as exc:
             raise BfoLatitudeError(f"--t-end: {exc}") from None
+    if args.output:
+        check_output_path(args.output)
     res = bfo_latitude(
         lat0,
         lon0,
@@ -80,18 +74,7 @@ def cmd_bfo_latitude(args) -> int:
     return 0
 
 
-def _one_line_error(parser: argparse.ArgumentParser):
-    def error(message: str):
-        print(f"mh370nlp: error: {parser.prog.split()[-1]}: {message}", file=sys.stderr)
-        raise SystemExit(EXIT_USAGE)
-
-    return error
-
-
 def add_bfolat_parser(sub) -> None:
-    """Register ``bfo-latitude`` on an ``add_subparsers()`` object (as :func:`cli_solve.add_solve_parser`)."""
-    from ..bfolat.method import D_FITS, METHODS
-
     b = sub.add_parser(
         "bfo-latitude",
         help="BFO-only latitude reconstruction (Tas 2015): lat(t), v_lat, arc longitudes, error budget",
@@ -112,29 +95,8 @@ def add_bfolat_parser(sub) -> None:
         help="integrator: rk4 (default; step-converged at 60 s) or euler (the method's own)",
     )
     b.add_argument("--d-fit", choices=D_FITS, default="poly3", help="smooth fit of D(t) (default poly3)")
-    b.add_argument("--ephemeris", choices=("table4", "poly"), default="table4", help="satellite ephemeris")
+    b.add_argument("--ephemeris", choices=EPHEMERIDES, default="table4", help="satellite ephemeris")
     b.add_argument("--t-end", default=None, help="end of the integration, HH:MM[:SS] UTC (default 00:19:29)")
     b.add_argument("-o", "--output", default=None, metavar="out/bfo_latitude.json", help="write the JSON here")
     b.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
-    b.error = _one_line_error(b)
     b.set_defaults(func=cmd_bfo_latitude)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Standalone entry (``python -m mh370nlp.cli_bfolat ...``), the same behaviour as ``mh370nlp bfo-latitude``."""
-    p = argparse.ArgumentParser(prog="mh370nlp")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    add_bfolat_parser(sub)
-    try:
-        args = p.parse_args(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    try:
-        return int(args.func(args) or 0)
-    except Mh370Error as exc:
-        print(f"mh370nlp: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-
-
-if __name__ == "__main__":
-    sys.exit(main())

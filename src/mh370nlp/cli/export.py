@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from ..export.formats import FORMATS
+from ..export import FORMATS, export, infer_format
+from ..results.io import check_output_path
 
 
 def cmd_export(args) -> int:
-    from ..export.formats import export
-
+    infer_format(args.output, args.format)
+    check_output_path(args.output)
     path = export(args.path, args.output, args.format)
     if not args.quiet:
         print(f"wrote {path}")
@@ -27,6 +28,3 @@ def add_export_parser(sub) -> None:
     s.add_argument("-o", "--output", required=True, help="write the export here (atomically)")
     s.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     s.set_defaults(func=cmd_export)
-
-
-__all__ = ["add_export_parser", "cmd_export"]

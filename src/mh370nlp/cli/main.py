@@ -1,147 +1,81 @@
-"""Command-line interface: a thin layer over the Python API.
+"""Command-line interface: a thin layer over the Python API, one module per command.
 
-Every user error (bad file, wrong unit, time outside the ephemeris or the weather) is printed on one line as
-``mh370nlp: error: <what>`` with exit status 2; a solver failure exits with 3.  No traceback for either.
+This module only assembles the parser, formats warnings and maps errors to exit statuses.  Every user error (a
+bad file, a wrong unit, a time outside the ephemeris or the weather, a bad option, an output path that cannot be
+written, a missing optional extra) is printed on one line as ``mh370nlp: error: <what>`` with exit status 2; a
+solver failure exits with 3, an interrupt with 130.  No traceback for any of them.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 
 from .. import __version__
 from ..core.errors import Mh370Error, SolveError
+from .arcs import add_arcs_parser
+from .bfolat import add_bfolat_parser
+from .export import add_export_parser
+from .plot import add_plot_parser
+from .solve import add_solve_parser
+from .sweep import add_sweep_parser
 
 EXIT_USAGE = 2
 EXIT_SOLVE_FAILED = 3
+EXIT_INTERRUPTED = 130
 
 
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line, ``mh370nlp: error: [COMMAND: ]message``, exit status 2.
+
+    ``add_subparsers`` makes the commands' parsers of the same class, so every command inherits it."""
+
+    def error(self, message: str):
+        words = self.prog.split()
+        where = f"{words[-1]}: " if len(words) > 1 else ""
+        self.exit(EXIT_USAGE, f"mh370nlp: error: {where}{' '.join(message.split())}\n")
 
 
-# ------------------------------------------------------------------------------------------ arcs
-def cmd_arcs(args) -> int:
-    from ..core.constants import FT_M
-    from ..inputs.handshakes import load_handshakes
-    from ..models import bto
-    from ..models.satellite import ephemeris
-
-    table = load_handshakes(args.handshakes)
-    records = table.select(args.select) if args.select else table.arcs()
-    eph = ephemeris(args.ephemeris)
-    h_m = args.alt_ft * FT_M
-    rows = []
-    for hs in records:
-        if hs.bto_us is None:
-            continue
-        for lat in args.lat:
-            if args.branch == "both":
-                lons = bto.arc_longitudes(hs.time_s, hs.bto_us, lat, h_m, eph=eph)
-            else:
-                lon = bto.arc_crossing(hs.time_s, hs.bto_us, lat, h_m, branch=args.branch, eph=eph)
-                lons = [] if lon is None else [lon]
-            for lon in lons or [None]:
-                rows.append(
-                    {
-                        "time_utc": hs.time_utc,
-                        "arc": hs.arc,
-                        "bto_us": hs.bto_us,
-                        "lat_deg": lat,
-                        "lon_deg": None if lon is None else round(lon, 6),
-                        "alt_ft": args.alt_ft,
-                    }
-                )
-    if args.json:
-        print(json.dumps(rows, indent=2))
-        return 0
-    print(f"BTO arcs at {args.alt_ft:g} ft, ephemeris {eph.name}, bias {bto.BTO_BIAS_US:.0f} us; longitude (deg E)")
-    header = f"{'arc':>3} {'time (UTC)':<24} {'BTO us':>7} " + " ".join(f"{f'{lat:g}°':>10}" for lat in args.lat)
-    print(header)
-    by_key: dict = {}
-    for r in rows:
-        by_key.setdefault((r["time_utc"], r["arc"], r["bto_us"]), {}).setdefault(r["lat_deg"], []).append(r["lon_deg"])
-    for (t, arc, b), per_lat in by_key.items():
-        cells = []
-        for lat in args.lat:
-            vals = [v for v in per_lat.get(lat, []) if v is not None]
-            cells.append("/".join(f"{v:.3f}" for v in vals) if vals else "—")
-        print(f"{arc if arc is not None else '':>3} {t:<24} {b:>7.0f} " + " ".join(f"{c:>10}" for c in cells))
-    return 0
-
-
-# ------------------------------------------------------------------------------------ the parser
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="mh370nlp",
         description="Reconstruct the last flight of MH370 from the Inmarsat log as a nonlinear program.",
     )
     p.add_argument("--version", action="version", version=f"mh370nlp {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    a = sub.add_parser(
-        "arcs",
-        help="longitudes where the BTO arcs cross given latitudes",
-        description="For each arc of the handshake table, the longitude where it crosses each latitude "
-        "(write negative latitudes with '=': --lat=-30,-34,-38).",
-    )
-    a.add_argument("--lat", type=_floats, required=True, help="latitudes, deg N, comma-separated")
-    a.add_argument("--alt-ft", type=float, default=0.0, help="height of the arc surface, ft (default 0)")
-    a.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
-    a.add_argument("--select", default=None, help='handshakes to use, e.g. "arcs 2-7" (default: one per arc)')
-    a.add_argument(
-        "--branch",
-        choices=("east", "west", "both"),
-        default="east",
-        help="which crossing: east of the sub-satellite point (the Indian Ocean side, default), west, or both",
-    )
-    a.add_argument("--ephemeris", choices=("table4", "poly"), default="table4", help="satellite ephemeris")
-    a.add_argument("--handshakes", default=None, help="a handshake table CSV (default: the shipped table)")
-    a.set_defaults(func=cmd_arcs)
-
-    from .solve import add_solve_parser
-
-    add_solve_parser(sub)
-
-    from .sweep import add_sweep_parser
-
-    add_sweep_parser(sub)
-
-    from .bfolat import add_bfolat_parser
-
-    add_bfolat_parser(sub)
-
-    from .export import add_export_parser
-
-    add_export_parser(sub)
-
-    from .plot import add_plot_parser
-
-    add_plot_parser(sub)
+    for add in (add_arcs_parser, add_solve_parser, add_sweep_parser, add_bfolat_parser, add_export_parser,
+                add_plot_parser):  # fmt: skip
+        add(sub)
     return p
 
 
+def _report(prefix: str, exc: BaseException) -> None:
+    """``mh370nlp: <prefix>: <exc>`` and a line ``mh370nlp: <note>`` per note the command added to it."""
+    print(f"mh370nlp: {prefix}: {exc}", file=sys.stderr)
+    for note in getattr(exc, "__notes__", ()):
+        print(f"mh370nlp: {note}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run ``mh370nlp ARGS`` (``sys.argv[1:]`` by default) and return the exit status."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed on one line
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     warnings.simplefilter("default")
-    warnings.formatwarning = lambda msg, cat, *a, **k: f"mh370nlp: warning: {msg}\n"
+    warnings.formatwarning = lambda msg, *_a, **_k: f"mh370nlp: warning: {msg}\n"
     try:
         return int(args.func(args) or 0)
     except SolveError as exc:
-        print(f"mh370nlp: solve failed: {exc}", file=sys.stderr)
+        _report("solve failed", exc)
         return EXIT_SOLVE_FAILED
     except Mh370Error as exc:
-        print(f"mh370nlp: error: {exc}", file=sys.stderr)
+        _report("error", exc)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("mh370nlp: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

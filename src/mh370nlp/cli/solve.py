@@ -1,11 +1,15 @@
-"""``mh370nlp solve``: fit one problem from one start, print the summary, write the solution JSON."""
+"""``mh370nlp solve``: fit one problem from one start, print the summary, write the solution JSON.
+
+The output path is checked before the problem is even read, so a bad ``-o`` fails at once.  When the solve fails
+(exit 3), an output file of the same name left by an earlier run is removed: it is not this problem's solution.
+"""
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import replace
 
 from ..core.errors import Mh370Error, SolveError
+from ..results.io import check_output_path, remove_stale_output
 
 
 def apply_overrides(problem, args):
@@ -29,12 +33,11 @@ def apply_overrides(problem, args):
     return replace(problem, **changes) if changes else problem
 
 
-def cmd_solve(args) -> int:
-    from ..inputs.problem import load_problem, resolve_weather_path
+def _solve(args, problem):
+    from ..inputs.problem import resolve_weather_path
     from ..nlp.solver import Solver, parse_start
     from ..weather.grid import open_weather
 
-    problem = apply_overrides(load_problem(args.problem), args)
     start = parse_start(args.start, problem)
     wpath = resolve_weather_path(problem, args.weather)
     grid = open_weather(wpath, method=problem.weather_method, out_of_domain=problem.weather_out_of_domain)
@@ -47,6 +50,21 @@ def cmd_solve(args) -> int:
             f"IPOPT {sol.solver['status']} after {sol.solver['iterations']} iterations; no solution written"
             + _hint(problem, sol)
         )
+    return sol
+
+
+def cmd_solve(args) -> int:
+    from ..inputs.problem import load_problem
+
+    if args.output:
+        check_output_path(args.output)
+    problem = apply_overrides(load_problem(args.problem), args)
+    try:
+        sol = _solve(args, problem)
+    except SolveError as exc:
+        if args.output and remove_stale_output(args.output):
+            exc.add_note(f"removed the earlier {args.output}: it is not this problem's solution")
+        raise
     if args.output:
         path = sol.write(args.output)
         if not args.quiet:
@@ -73,7 +91,8 @@ def add_solve_parser(sub) -> None:
     s.add_argument("--start", default=None, help="start values, e.g. ttt=10,tk=189,fl=400,mach=0.87")
     s.add_argument("--weather", default=None, help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, "
                    "then the problem's weather.path")  # fmt: skip
-    s.add_argument("-o", "--output", default=None, help="write the solution JSON here")
+    s.add_argument("-o", "--output", default=None, help="write the solution JSON here (a failed solve removes "
+                   "an earlier file of this name)")  # fmt: skip
     s.add_argument("--free", action="append", choices=("fl", "ttt", "tk", "mach", "tas"),
                    help="make a parameter a decision variable (e.g. --free fl)")  # fmt: skip
     s.add_argument("--fuel", choices=("hard", "soft", "off"), default=None, help="fuel exhaustion at t7")
@@ -87,4 +106,4 @@ def add_solve_parser(sub) -> None:
     s.set_defaults(func=cmd_solve)
 
 
-__all__ = ["add_solve_parser", "apply_overrides", "argparse"]
+__all__ = ["add_solve_parser", "apply_overrides", "cmd_solve"]

@@ -116,6 +116,20 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     return path
 
 
+def remove_stale_output(path: str | Path) -> bool:
+    """Remove the regular file at ``path`` (never a link, a folder or a special file); True if one was removed.
+
+    For a command that failed: an output left from an earlier run must not look like this run's result."""
+    path = Path(path)
+    try:
+        if not stat.S_ISREG(path.lstat().st_mode):
+            return False
+        path.unlink()
+    except OSError:  # gone already, or cannot be removed: nothing more to do about it here
+        return False
+    return True
+
+
 def json_safe(obj: Any) -> Any:
     """A copy of ``obj`` ready for JSON: NaN and infinities become None (JSON has neither), NumPy scalars and
     arrays become Python numbers and lists, tuples become lists."""
