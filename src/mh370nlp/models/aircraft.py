@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from ..core import ops
 from ..core.constants import DEG, FT_M, G0_M_S2
-from .atmosphere import air_density_kg_m3, fl_to_m, isa_pressure_pa, isa_temperature_k
+from .atmosphere import air_density_kg_m3, isa_pressure_pa, isa_temperature_k
 
 # Aerodynamics (optimal-search paper)
 CL_ALPHA_PER_RAD = 5.1  # lift-curve slope, 1/rad
@@ -147,8 +147,3 @@ def fuel_bookkeeping(
         burn_potential_kg=de_pot / per_kg,
         burn_kinetic_kg=de_kin / per_kg,
     )
-
-
-def fl_height_m(fl):
-    """Height (m) used for the BTO/BFO geometry of a flight level: its ISA pressure altitude."""
-    return fl_to_m(fl)

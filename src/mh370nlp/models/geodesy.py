@@ -154,8 +154,3 @@ def geodesic_direct(lat_deg, lon_deg, azimuth_deg, dist_m):
     """Geodesic direct problem on WGS-84 with pyproj: (lat2_deg, lon2_deg, back azimuth deg).  Numeric."""
     lon2, lat2, az21 = _geod().fwd(lon_deg, lat_deg, azimuth_deg, dist_m)
     return lat2, lon2, az21
-
-
-def wrap_deg(angle_deg, lo: float = 0.0):
-    """Wrap an angle (deg) into [lo, lo + 360)."""
-    return np.mod(np.asarray(angle_deg) - lo, 360.0) + lo

@@ -29,7 +29,7 @@ def check_output_path(path: str | Path) -> Path:
     path = Path(path)
     try:
         st = path.lstat()
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # new, or under a file: the ancestor walk below says which
         st = None
     except OSError as exc:
         raise OutputPathError(path, f"cannot use as output: {exc.strerror or exc}") from None
@@ -45,7 +45,7 @@ def check_output_path(path: str | Path) -> Path:
     while True:  # the nearest existing ancestor must be a writable folder
         try:
             pst = parent.stat()
-        except FileNotFoundError:
+        except (FileNotFoundError, NotADirectoryError):
             if parent == parent.parent:
                 raise OutputPathError(path, "no existing folder above it") from None
             parent = parent.parent
