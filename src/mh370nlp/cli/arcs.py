@@ -13,7 +13,7 @@ def _floats(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
-def arc_rows(args) -> list[dict]:
+def arc_rows(args: argparse.Namespace) -> list[dict]:
     """One row per handshake with a BTO and latitude (and crossing, with ``--branch both``)."""
     from ..core.constants import FT_M
     from ..inputs.handshakes import load_handshakes
@@ -68,7 +68,7 @@ def format_arcs(rows: list[dict], lats: list[float], alt_ft: float, eph_name: st
     return "\n".join(out)
 
 
-def cmd_arcs(args) -> int:
+def cmd_arcs(args: argparse.Namespace) -> int:
     rows = arc_rows(args)
     if args.json:
         print(json.dumps(rows, indent=2))

@@ -7,6 +7,7 @@ before the integration starts.
 
 from __future__ import annotations
 
+import argparse
 import math
 
 from ..bfolat import D_FITS, METHODS, BfoLatitudeError, bfo_latitude
@@ -38,7 +39,7 @@ def parse_lat0(text: str) -> list[float]:
     return lats
 
 
-def cmd_bfo_latitude(args) -> int:
+def cmd_bfo_latitude(args: argparse.Namespace) -> int:
     lat0 = parse_lat0(args.lat0)
     lon0 = _number(args.lon0, "--lon0")
     bias = _number(args.bfo_bias, "--bfo-bias")

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import argparse
+
 from ..export import FORMATS, export, infer_format
 from ..results.io import check_output_path
 
 
-def cmd_export(args) -> int:
+def cmd_export(args: argparse.Namespace) -> int:
     infer_format(args.output, args.format)
     check_output_path(args.output)
     path = export(args.path, args.output, args.format)

@@ -5,10 +5,12 @@ matplotlib and basemap-data are the ``plot`` extra; without them the command say
 
 from __future__ import annotations
 
+import argparse
+
 from ..plot import check_figure_path, plot_file, require_plot_extra, save
 
 
-def cmd_plot(args) -> int:
+def cmd_plot(args: argparse.Namespace) -> int:
     require_plot_extra()
     check_figure_path(args.output)
     path = save(plot_file(args.input, coast=args.coast, title=args.title), args.output)

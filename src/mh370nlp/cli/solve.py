@@ -6,6 +6,7 @@ The output path is checked before the problem is even read, so a bad ``-o`` fail
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import replace
 
 from ..core.errors import Mh370Error, SolveError
@@ -53,7 +54,7 @@ def _solve(args, problem):
     return sol
 
 
-def cmd_solve(args) -> int:
+def cmd_solve(args: argparse.Namespace) -> int:
     from ..inputs.problem import load_problem
 
     if args.output:
