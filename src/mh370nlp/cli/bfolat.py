@@ -2,30 +2,32 @@
 
 Every input fault is one line ``mh370nlp: error: <option>: <fault>`` with exit status 2: each numeric option
 has a type and a range (:mod:`mh370nlp.cli.options`), argparse's own errors are printed on one line by
-:class:`~mh370nlp.cli.options.OneLineParser`, and the method's own checks raise
-:class:`~mh370nlp.bfolat.BfoLatitudeError` (an :class:`~mh370nlp.errors.Mh370Error`).
+:class:`~mh370nlp.cli.options.OneLineParser`, the method's own checks raise
+:class:`~mh370nlp.bfolat.BfoLatitudeError` (an :class:`~mh370nlp.core.errors.Mh370Error`), and a bad ``-o`` is
+refused before the integration starts.
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
 
-from ..core.constants import BFO_BIAS_HZ
-from ..core.errors import Mh370Error
-from .options import EXIT_USAGE, OneLineParser, number, numbers
+from ..bfolat import D_FITS, METHODS, BfoLatitudeError, bfo_latitude
+from ..core.constants import BFO_BIAS_HZ, FT_M
+from ..core.timebase import parse_utc
+from ..models.satellite import EPHEMERIDES
+from ..results.io import check_output_path
+from .options import number, numbers
 
 
-def cmd_bfo_latitude(args) -> int:
-    from ..bfolat.method import BfoLatitudeError, bfo_latitude
-    from ..core.constants import FT_M
-    from ..core.timebase import parse_utc
-
+def cmd_bfo_latitude(args: argparse.Namespace) -> int:
     t_end = None
     if args.t_end:
         try:
             t_end = parse_utc(args.t_end)
         except ValueError as exc:
             raise BfoLatitudeError(f"--t-end: {exc}") from None
+    if args.output:
+        check_output_path(args.output)
     res = bfo_latitude(
         args.lat0,
         args.lon0,
@@ -47,9 +49,6 @@ def cmd_bfo_latitude(args) -> int:
 
 
 def add_bfolat_parser(sub) -> None:
-    """Register ``bfo-latitude`` on an ``add_subparsers()`` object (as :func:`cli_solve.add_solve_parser`)."""
-    from ..bfolat.method import D_FITS, METHODS
-
     b = sub.add_parser(
         "bfo-latitude",
         help="BFO-only latitude reconstruction (Tas 2015): lat(t), v_lat, arc longitudes, error budget",
@@ -89,28 +88,8 @@ def add_bfolat_parser(sub) -> None:
         help="integrator: rk4 (default; step-converged at 60 s) or euler (the method's own)",
     )
     b.add_argument("--d-fit", choices=D_FITS, default="poly3", help="smooth fit of D(t) (default poly3)")
-    b.add_argument("--ephemeris", choices=("table4", "poly"), default="table4", help="satellite ephemeris")
+    b.add_argument("--ephemeris", choices=EPHEMERIDES, default="table4", help="satellite ephemeris")
     b.add_argument("--t-end", default=None, help="end of the integration, HH:MM[:SS] UTC (default 00:19:29)")
     b.add_argument("-o", "--output", default=None, metavar="out/bfo_latitude.json", help="write the JSON here")
     b.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     b.set_defaults(func=cmd_bfo_latitude)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Standalone entry (``python -m mh370nlp.cli_bfolat ...``), the same behaviour as ``mh370nlp bfo-latitude``."""
-    p = OneLineParser(prog="mh370nlp")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    add_bfolat_parser(sub)
-    try:
-        args = p.parse_args(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    try:
-        return int(args.func(args) or 0)
-    except Mh370Error as exc:
-        print(f"mh370nlp: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-
-
-if __name__ == "__main__":
-    sys.exit(main())

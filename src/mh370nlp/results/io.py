@@ -29,7 +29,7 @@ def check_output_path(path: str | Path) -> Path:
     path = Path(path)
     try:
         st = path.lstat()
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # new, or under a file: the ancestor walk below says which
         st = None
     except OSError as exc:
         raise OutputPathError(path, f"cannot use as output: {exc.strerror or exc}") from None
@@ -45,7 +45,7 @@ def check_output_path(path: str | Path) -> Path:
     while True:  # the nearest existing ancestor must be a writable folder
         try:
             pst = parent.stat()
-        except FileNotFoundError:
+        except (FileNotFoundError, NotADirectoryError):
             if parent == parent.parent:
                 raise OutputPathError(path, "no existing folder above it") from None
             parent = parent.parent
@@ -85,8 +85,13 @@ def make_output_folder(path: str | Path) -> Path:
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file and a rename (atomic on POSIX), after
+    """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename (atomic on POSIX), after
     :func:`check_output_path`.  The file gets the user's umask permissions."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """:func:`atomic_write_text` for bytes (a PNG, a PDF)."""
     path = check_output_path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -94,8 +99,8 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     except OSError as exc:
         raise OutputPathError(path, f"cannot write: {exc.strerror or exc}") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         umask = os.umask(0)
@@ -109,6 +114,20 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def remove_stale_output(path: str | Path) -> bool:
+    """Remove the regular file at ``path`` (never a link, a folder or a special file); True if one was removed.
+
+    For a command that failed: an output left from an earlier run must not look like this run's result."""
+    path = Path(path)
+    try:
+        if not stat.S_ISREG(path.lstat().st_mode):
+            return False
+        path.unlink()
+    except OSError:  # gone already, or cannot be removed: nothing more to do about it here
+        return False
+    return True
 
 
 def json_safe(obj: Any) -> Any:
