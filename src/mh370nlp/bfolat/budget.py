@@ -31,9 +31,9 @@ import numpy as np
 
 from ..core.constants import C_M_S, DEG, F_UP_HZ
 from ..core.timebase import format_utc
-from ..models import bfo, geodesy
+from ..models import bfo, geodesy, satellite
 from ..models.satellite import Ephemeris
-from .terms import OS_TAS_ECEF_M, resolve_ephemeris, tas_doppler_hz
+from .terms import OS_TAS_ECEF_M, tas_doppler_hz
 
 TAS2015_BUDGET_KM2_S = {
     "ignored_max": 5.0,
@@ -54,7 +54,7 @@ def budget_terms_km2_s(t_s, lat_deg, lon_deg, h_m, ve_m_s, vn_m_s, *, d_hz, p0_m
     t = 0, measured from ``origin``.  ``d_fit`` = ``(c/f) |p| (dF_up + df_comp - d_hz)`` is the fit's misfit to the
     path's own compensated Doppler (known only for a known path; zero when the fit is exact).  Also returns
     ``u_hz`` (the foundation's dF_up + df_comp on the path), ``d_tas_hz`` and ``s_z_m``."""
-    eph_ = resolve_ephemeris(eph)
+    eph_ = satellite.resolve(eph)
     t = np.asarray(t_s, float)
     o = np.asarray(origin, float)
     sa, vs = eph_.state(t)

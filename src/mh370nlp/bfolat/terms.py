@@ -20,8 +20,7 @@ import numpy as np
 
 from ..core.constants import BFO_BIAS_HZ, C_M_S, F_UP_HZ
 from ..core.errors import Mh370Error
-from ..models import bfo
-from ..models.satellite import Ephemeris, ephemeris
+from ..models import bfo, satellite
 
 OS_TAS_ECEF_M = (18155.0e3, 38063.0e3, 0.0)
 """Tas's origin Os, the nominal satellite, ECEF (m) (METHOD.md section 8)."""
@@ -31,11 +30,6 @@ class BfoLatitudeError(Mh370Error, ValueError):
     """Bad input to the BFO-only latitude method (a latitude outside [-90, 90], a non-positive step, ...)."""
 
 
-def resolve_ephemeris(eph: Ephemeris | str | None) -> Ephemeris:
-    """An :class:`Ephemeris` from a name, an ephemeris, or None (``table4``)."""
-    if eph is None:
-        return ephemeris("table4")
-    return ephemeris(eph) if isinstance(eph, str) else eph
 
 
 @dataclass(frozen=True)
@@ -93,7 +87,7 @@ def d_terms(t_s: float, bfo_hz: float, *, bias_hz: float = BFO_BIAS_HZ, eph=None
 
 def tas_doppler_hz(t_s, p_ecef, v_ecef, *, eph=None, origin=OS_TAS_ECEF_M, f_hz: float = F_UP_HZ):
     """Tas's ``D = f / (c |p|) (p . v_s + s . (v_p - v_s))`` (Hz), p and s measured from ``origin``.  Numeric."""
-    s_abs, v_s = resolve_ephemeris(eph).state(t_s)
+    s_abs, v_s = satellite.resolve(eph).state(t_s)
     o = [np.asarray(c, float) for c in origin]
     p = [np.asarray(p_ecef[i], float) - o[i] for i in range(3)]
     s = [np.asarray(s_abs[i], float) - o[i] for i in range(3)]

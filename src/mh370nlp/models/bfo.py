@@ -36,7 +36,7 @@ from ..core.constants import (
 from ..core.errors import DataFileError
 from ..core.timebase import parse_utc
 from . import geodesy
-from .satellite import Ephemeris, ephemeris
+from .satellite import resolve
 
 SAT_NOMINAL_ECEF_M = (
     GEO_RADIUS_M * np.cos(np.radians(SAT_NOMINAL_LON_DEG)),
@@ -45,23 +45,19 @@ SAT_NOMINAL_ECEF_M = (
 )
 
 
-def _eph(eph) -> Ephemeris:
-    if eph is None:
-        return ephemeris("table4")
-    return ephemeris(eph) if isinstance(eph, str) else eph
 
 
 # ----------------------------------------------------------------------------------------- terms
 def uplink_aircraft_hz(t_s, p_ecef, v_ecef, *, eph=None, f_up_hz: float = F_UP_HZ):
     """Aircraft part of the uplink Doppler (Hz): (F_up / c) (-v_p) . (p - s) / |p - s|."""
-    s = _eph(eph).position(t_s)
+    s = resolve(eph).position(t_s)
     d = ops.sub(p_ecef, s)
     return -f_up_hz / C_M_S * ops.dot(v_ecef, d) / ops.norm(d)
 
 
 def uplink_satellite_hz(t_s, p_ecef, *, eph=None, f_up_hz: float = F_UP_HZ):
     """Satellite part of the uplink Doppler (Hz): (F_up / c) v_s . (p - s) / |p - s|."""
-    s, v_s = _eph(eph).state(t_s)
+    s, v_s = resolve(eph).state(t_s)
     d = ops.sub(p_ecef, s)
     return f_up_hz / C_M_S * ops.dot(v_s, d) / ops.norm(d)
 
@@ -75,7 +71,7 @@ def uplink_doppler_hz(t_s, p_ecef, v_ecef, *, eph=None, f_up_hz: float = F_UP_HZ
 
 def downlink_doppler_hz(t_s, *, eph=None, f_down_hz: float = F_DOWN_HZ, ges=GES_ECEF_M):
     """Downlink Doppler dF_down (Hz) of the satellite -> Perth C-band link: (F_down / c) v_s . (g - s) / |g - s|."""
-    s, v_s = _eph(eph).state(t_s)
+    s, v_s = resolve(eph).state(t_s)
     d = ops.sub(ges, s)
     return f_down_hz / C_M_S * ops.dot(v_s, d) / ops.norm(d)
 
@@ -167,7 +163,7 @@ def bfo_terms(
 ) -> BfoTerms:
     """Every term of the BFO of a burst at ``t_s`` from an aircraft at (lat, lon, h) moving with local ground
     velocity (east, north, up) in m/s.  ``sat_afc`` is a function of time (Hz) or a constant."""
-    eph_ = _eph(eph)
+    eph_ = resolve(eph)
     p = geodesy.geodetic_to_ecef(lat_deg, lon_deg, h_m)
     v = geodesy.enu_to_ecef_vector(ve_m_s, vn_m_s, vu_m_s, lat_deg, lon_deg)
     return BfoTerms(

@@ -13,18 +13,12 @@ from scipy.optimize import brentq
 from ..core import ops
 from ..core.constants import BTO_BIAS_US, C_M_S, GES_ECEF_M
 from . import geodesy
-from .satellite import Ephemeris, ephemeris
-
-
-def _eph(eph: Ephemeris | str | None) -> Ephemeris:
-    if eph is None:
-        return ephemeris("table4")
-    return ephemeris(eph) if isinstance(eph, str) else eph
+from .satellite import Ephemeris, resolve
 
 
 def round_trip_path_m(t_s, p_ecef, *, eph: Ephemeris | str | None = None, ges=GES_ECEF_M):
     """Round-trip path GES -> satellite -> aircraft -> satellite -> GES (m): 2 (|s - g| + |s - p|)."""
-    s = _eph(eph).position(t_s)
+    s = resolve(eph).position(t_s)
     return 2.0 * (ops.norm(ops.sub(s, ges)) + ops.norm(ops.sub(s, p_ecef)))
 
 
@@ -45,13 +39,13 @@ def bias_from_calibration_us(bto_measured_us, path_m):
 
 def arc_slant_range_m(t_s, bto_us_value, *, bias_us: float = BTO_BIAS_US, eph=None, ges=GES_ECEF_M):
     """|s - p| (m) on the arc of a BTO: c (BTO - bias) / 2 - |s - g|."""
-    s = _eph(eph).position(t_s)
+    s = resolve(eph).position(t_s)
     return C_M_S * (bto_us_value - bias_us) * 1e-6 / 2.0 - ops.norm(ops.sub(s, ges))
 
 
 def subsatellite_point(t_s, *, eph=None):
     """Geodetic (lat_deg, lon_deg) of the satellite's nadir at ``t_s``."""
-    s = _eph(eph).position(t_s)
+    s = resolve(eph).position(t_s)
     lat, lon, _ = geodesy.ecef_to_geodetic_closed(*s)
     return lat, lon
 
@@ -68,7 +62,7 @@ def arc_longitudes(
 ) -> list[float]:
     """Longitudes (deg, in (-180, 180]) where the arc of a BTO crosses the parallel ``lat_deg`` at height
     ``h_m``, sorted west to east.  Empty when the arc does not reach that latitude.  Numeric."""
-    eph_ = _eph(eph)
+    eph_ = resolve(eph)
     s = eph_.position(float(t_s))
     r_arc = float(arc_slant_range_m(t_s, bto_us_value, bias_us=bias_us, eph=eph_))
     _, lon_sub = subsatellite_point(float(t_s), eph=eph_)
@@ -140,7 +134,7 @@ def arc_distance_m(
     exact local derivative.  That direction is normal to the arc, so the walk ends at the nearest arc point;
     the tests check this against a brute-force geodesic minimisation.  Smooth, no branch: fit for an NLP.
     """
-    eph_ = _eph(eph)
+    eph_ = resolve(eph)
     s = eph_.position(t_s)
     r_arc = arc_slant_range_m(t_s, bto_us_value, bias_us=bias_us, eph=eph_)
     p = geodesy.geodetic_to_ecef(lat_deg, lon_deg, h_m)

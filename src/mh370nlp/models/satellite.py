@@ -195,3 +195,10 @@ def ephemeris(name: str = "table4") -> Ephemeris:
 
 
 EPHEMERIDES = ("table4", "poly")
+
+
+def resolve(eph: Ephemeris | str | None = None) -> Ephemeris:
+    """An :class:`Ephemeris` from an ephemeris, its name, or None (the default, ``"table4"``)."""
+    if eph is None:
+        return ephemeris("table4")
+    return ephemeris(eph) if isinstance(eph, str) else eph
