@@ -1,4 +1,5 @@
-"""The B777-200ER aerodynamic and fuel model (METHOD.md section 7): the burn-rate unit choice and the bookkeeping."""
+"""The B777-200ER aerodynamic and fuel model (METHOD.md section 7): the burn-rate unit choice, the force balance,
+the atmosphere conventions and the paper's fuel bookkeeping."""
 
 from __future__ import annotations
 
@@ -6,18 +7,23 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mh370nlp.core.constants import G0_M_S2
-from mh370nlp.models import aircraft
+from mh370nlp.core.constants import G0_M_S2, T7_S
+from mh370nlp.core.timebase import parse_utc
 from mh370nlp.models import atmosphere as atm
+from mh370nlp.models.aircraft import Aircraft, FuelBookkeeping
+
+AC = Aircraft()
+BOOK = FuelBookkeeping()
+T_RADAR_S = parse_utc("18:22:00")
 
 
-def cruise(fl, mass_kg, mach):
+def cruise(fl, mass_kg, mach, ac=AC):
     h = atm.fl_to_m(fl)
     t = atm.isa_temperature_k(h)
     rho = atm.air_density_kg_m3(atm.isa_pressure_pa(h), t)
     tas = atm.mach_to_tas_m_s(mach, t)
-    thrust = aircraft.level_flight_thrust_n(mass_kg, tas, rho)
-    return float(thrust), float(aircraft.fuel_flow_kg_h(mass_kg, thrust)), tas, rho
+    thrust = ac.level_flight_thrust_n(mass_kg, tas, rho)
+    return float(thrust), float(ac.fuel_flow_kg_h(mass_kg, thrust)), tas, rho
 
 
 def test_cruise_burn_rate_is_realistic():
@@ -25,11 +31,11 @@ def test_cruise_burn_rate_is_realistic():
     _, ff, _, _ = cruise(350, 210_000.0, 0.84)
     assert 6000.0 <= ff <= 7000.0
     # the ACARS average up to 17:07 (6406 kg/h) at the 17:07 mass, within 3 %
-    _, ff1707, _, _ = cruise(350, aircraft.ZERO_FUEL_MASS_KG + aircraft.FUEL_AT_1707_KG, 0.84)
-    assert ff1707 == pytest.approx(aircraft.FUEL_FLOW_AVG_KG_H, rel=0.03)
+    _, ff1707, _, _ = cruise(350, AC.zero_fuel_mass_kg + BOOK.fuel_at_acars_kg, 0.84)
+    assert ff1707 == pytest.approx(BOOK.average_flow_kg_h, rel=0.03)
     # reading the thrust per engine would give an unrealistic 4 t/h
     thrust, _, _, _ = cruise(350, 210_000.0, 0.84)
-    per_engine = 2 * (aircraft.FF0_KG_H + aircraft.FF_M_KG_H_PER_KG * 210_000.0 + aircraft.FF_T_KG_H_PER_N * thrust / 2)
+    per_engine = 2 * (AC.ff0_kg_h + AC.ff_mass_kg_h_per_kg * 210_000.0 + AC.ff_thrust_kg_h_per_n * thrust / 2)
     assert per_engine < 4500.0
 
 
@@ -38,38 +44,63 @@ def test_force_balance():
     from scipy.optimize import fsolve
 
     thrust, _, tas, rho = cruise(390, 200_000.0, 0.84)
-    qs = 0.5 * rho * tas**2 * aircraft.WING_AREA_M2
+    qs = 0.5 * rho * tas**2 * AC.wing_area_m2
     w = 200_000.0 * G0_M_S2
 
     def eqs(z):
         cl, t = z
-        alpha = cl / aircraft.CL_ALPHA_PER_RAD + aircraft.ALPHA_CL0_RAD
-        drag = qs * (aircraft.CD0 + aircraft.K2 * cl**2)
+        alpha = np.radians(cl / AC.cl_alpha_per_rad * 180.0 / np.pi + AC.alpha_cl0_deg)
+        drag = qs * (AC.cd0 + AC.k2 * cl**2)
         return [t * np.cos(alpha) - drag, t * np.sin(alpha) + qs * cl - w]
 
     cl_ref, t_ref = fsolve(eqs, [w / qs, 1e5], xtol=1e-13)
     assert thrust == pytest.approx(t_ref, rel=1e-6)
     # L/D of the polar near its best (20.2)
-    drag = qs * (aircraft.CD0 + aircraft.K2 * cl_ref**2)
-    assert qs * cl_ref / drag == pytest.approx(aircraft.best_glide_ratio(), rel=0.05)
+    drag = qs * (AC.cd0 + AC.k2 * cl_ref**2)
+    assert qs * cl_ref / drag == pytest.approx(AC.best_glide_ratio(), rel=0.05)
+    assert AC.best_glide_ratio() == pytest.approx(1.0 / (2.0 * np.sqrt(0.013 * 0.047)))
 
 
-def test_fuel_bookkeeping():
-    b = aircraft.fuel_bookkeeping(390.0, 0.84 * 295.07)
-    assert b.burn_average_kg == pytest.approx(6406.0 * 1.25)
-    # climbs FL350->450 and FL120->390 at the 17:07 mass
-    climb_m = (10_000 + 27_000) * 0.3048
-    mass = aircraft.ZERO_FUEL_MASS_KG + aircraft.FUEL_AT_1707_KG
-    assert b.burn_potential_kg == pytest.approx(mass * G0_M_S2 * climb_m / (43.02e6 * 0.3232), rel=1e-9)
-    # the paper quotes about 10 065 kg for FL390; this reading gives 9.77 t (3 % lower)
-    assert b.burn_kg == pytest.approx(10_065.0, rel=0.04)
-    assert b.fuel_1822_kg == pytest.approx(43_800.0 - b.burn_kg)
-    # a higher cruise level costs more climb
-    assert aircraft.fuel_bookkeeping(430.0, 250.0).burn_kg > aircraft.fuel_bookkeeping(350.0, 250.0).burn_kg
+def test_bookkeeping_as_the_paper_does_it():
+    """METHOD.md section 7: 10 065.9 kg burnt from t_A (17:07:49) to 18:22 for FL390 (the paper prints 10 065.3)."""
+    # the take-off leg's climb fuel above the average flow: 48 612.2 - 43 800 - 6406 kg/h x 26 min 06 s
+    assert BOOK.climb_fuel_kg_per_ft * 34_930.0 == pytest.approx(2025.6, abs=0.05)
+    assert BOOK.average_burn_kg(T_RADAR_S) == pytest.approx(7920.3, abs=0.05)
+    assert BOOK.climb_ft(390.0) == pytest.approx(37_000.0)  # FL350 -> FL450, then FL120 -> FL390
+    assert BOOK.burn_kg(T_RADAR_S, 390.0) == pytest.approx(10_065.9, abs=1.0)
+    assert BOOK.fuel_kg(T_RADAR_S, 390.0) == pytest.approx(43_800.0 - 10_065.9, abs=1.0)
+    # a higher cruise level costs 100 ft of climb fuel per FL
+    d = BOOK.burn_kg(T_RADAR_S, 430.0) - BOOK.burn_kg(T_RADAR_S, 350.0)
+    assert d == pytest.approx(8000.0 * BOOK.climb_fuel_kg_per_ft)
+    # symbolic FL gives the same numbers
+    fl = ca.SX.sym("fl")
+    f = ca.Function("burn", [fl], [BOOK.burn_kg(T_RADAR_S, fl)])
+    assert float(f(390.0)) == pytest.approx(BOOK.burn_kg(T_RADAR_S, 390.0), rel=1e-12)
+
+
+def test_fuel_error_base_is_t_acars_to_t7():
+    """The fuel error's per cent is of t_A -> t7, 25 900 s: the paper's +-1 % is about 259 s."""
+    assert BOOK.fuel_error_base_s(T7_S) == pytest.approx(25_900.4, abs=0.1)
+
+
+def test_atmosphere_conventions():
+    """The temperature of Mach -> TAS: real, ISA at the FL (216.65 K above 11 km) or the lapse continued."""
+    real = 225.0
+    h = atm.fl_to_m(390.0)
+    assert Aircraft(tas_temperature="real").tas_temperature_k(390.0, real) == real
+    assert Aircraft(tas_temperature="isa").tas_temperature_k(390.0, real) == pytest.approx(216.65)
+    assert Aircraft(tas_temperature="isa-no-tropopause").tas_temperature_k(390.0, real) == pytest.approx(
+        288.15 - 0.0065 * h
+    )
+    assert Aircraft(density_temperature="isa").density_kg_m3(19_680.0, 390.0, real) == pytest.approx(
+        19_680.0 / (287.05287 * 216.65)
+    )
+    with pytest.raises(ValueError, match="tas_temperature"):
+        Aircraft(tas_temperature="standard")
 
 
 def test_symbolic_fuel_flow_matches_numeric():
     m, v, r = ca.SX.sym("m"), ca.SX.sym("v"), ca.SX.sym("r")
-    f = ca.Function("ff", [m, v, r], [aircraft.cruise_fuel_flow_kg_s(m, v, r)])
+    f = ca.Function("ff", [m, v, r], [AC.cruise_fuel_flow_kg_s(m, v, r)])
     _, ff, tas, rho = cruise(370, 195_000.0, 0.83)
     assert float(f(195_000.0, tas, rho)) * 3600.0 == pytest.approx(ff, rel=1e-12)

@@ -45,7 +45,7 @@ FAULTS = [
     ('time_utc = "18:22:00"', 'time_utc = "18:22"  \nfoo = 1', "start.foo", "unknown key"),
     ('speed = "mach"', 'speed = "knots"', "cruise.speed", "not one of"),
     ("duration_min = 9.0", "duration_min = 40.0", "glide.duration_min", "ephemeris"),
-    ("duration_min = 9.0", "duration_min = 90.0", "glide.duration_min", "outside [0, 60]"),
+    ("duration_min = 9.0", "duration_min = 90.0", "glide.duration_min", "outside (0, 60]"),
     ("mach = { lower = 0.82, upper = 0.89, step = 0.01 }", "mach = { lower = 0.82, upper = 0.89, step = 0.0 }",
      "search.refined.mach.step", "outside (0, "),
 ]  # fmt: skip

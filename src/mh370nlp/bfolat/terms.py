@@ -30,8 +30,6 @@ class BfoLatitudeError(Mh370Error, ValueError):
     """Bad input to the BFO-only latitude method (a latitude outside [-90, 90], a non-positive step, ...)."""
 
 
-
-
 @dataclass(frozen=True)
 class Ping:
     """One handshake as the method uses it: a BFO (Hz) and/or a BTO (us) at ``time_s``."""

@@ -12,6 +12,7 @@ as :class:`~pydantic_core.PydanticCustomError` of type ``"mh370nlp"`` whose cont
 for a fault found above the key it concerns, the key's dotted path below the failing model (``ctx["key"]``).
 """
 
+import dataclasses
 import math
 from typing import Annotated, Any, Literal
 
@@ -30,6 +31,7 @@ from pydantic_core import PydanticCustomError
 
 from ..core.constants import BFO_BIAS_HZ, BTO_BIAS_US, T7_S
 from ..core.timebase import format_clock, parse_utc
+from ..models.aircraft import Aircraft, FuelBookkeeping
 from ..models.satellite import EPHEMERIDES, ephemeris
 
 FAULT = "mh370nlp"  # the error type of every fault raised here
@@ -268,8 +270,17 @@ class Observations(Table):
     handshakes: str = Field("", description="a handshake table CSV, relative to this file (default: the shipped)")
 
 
+def _default(cls, name: str) -> Any:
+    """The default of a field of a model dataclass (declared once, in mh370nlp.models)."""
+    return next(f.default for f in dataclasses.fields(cls) if f.name == name)
+
+
+def _clock(t_s: float) -> str:
+    return format_clock(t_s)
+
+
 class Fuel(Table):
-    """[fuel]: fuel exhaustion at the 7th arc."""
+    """[fuel]: fuel exhaustion at the 7th arc, and the paper's fuel count up to the radar fix (METHOD.md 7)."""
 
     constraint: Literal["hard", "soft", "off"] = Field(
         "hard", description="exhaustion at t7: an equality, a weighted term, or only reported"
@@ -277,7 +288,59 @@ class Fuel(Table):
     soft_weight_per_t2: number(
         "km^2/t^2", "weight of (fuel at t7 in t)^2 in the objective when soft", ge=0.0, le=1e6
     ) = 100.0
-    confirmed_within_pct: number("%", "a fuel error within +- this counts as fuel-confirmed", gt=0.0, le=100.0) = 1.0
+    confirmed_within_pct: number(
+        "%", "a fuel error within +- this share of t_A -> t7 counts as fuel-confirmed", gt=0.0, le=100.0
+    ) = 1.0
+    takeoff_utc: UtcTime = _clock(_default(FuelBookkeeping, "t_takeoff_s"))
+    fuel_at_takeoff_kg: number("kg", "fuel at take-off (at engine start, less the taxi fuel)", gt=0.0, le=2e5) = (
+        _default(FuelBookkeeping, "fuel_at_takeoff_kg")
+    )
+    acars_utc: UtcTime = _clock(_default(FuelBookkeeping, "t_acars_s"))
+    fuel_at_acars_kg: number("kg", "fuel at the last ACARS report t_A", gt=0.0, le=2e5) = _default(
+        FuelBookkeeping, "fuel_at_acars_kg"
+    )
+    average_flow_kg_h: number("kg/h", "average fuel flow from take-off on (FF_avg)", gt=0.0, le=1e5) = _default(
+        FuelBookkeeping, "average_flow_kg_h"
+    )
+    takeoff_climb_ft: number("ft", "height the take-off leg climbs (the field to the ACARS level)", gt=0.0,
+                             le=60000.0) = _default(FuelBookkeeping, "takeoff_climb_ft")  # fmt: skip
+    acars_fl: number("FL", "flight level at t_A", ge=0.0, le=500.0) = _default(FuelBookkeeping, "acars_fl")
+    manoeuvre_fl: list[number("FL", "a level of the manoeuvres between t_A and the radar fix", ge=0.0, le=500.0)] = (
+        Field(list(_default(FuelBookkeeping, "manoeuvre_fl")), description="the manoeuvres' levels after t_A, "
+              "in order, before the climb to the cruise FL [FL]")
+    )  # fmt: skip
+
+
+Temperature = Literal["real", "isa", "isa-no-tropopause"]
+
+
+class AircraftSection(Table):
+    """[aircraft]: every number of the aircraft and fuel-flow model (mh370nlp.models.aircraft.Aircraft)."""
+
+    wing_area_m2: number("m^2", "reference wing area S", gt=0.0, le=2000.0) = _default(Aircraft, "wing_area_m2")
+    cd0: number("-", "zero-lift drag coefficient C_D0", gt=0.0, le=0.5) = _default(Aircraft, "cd0")
+    k2: number("-", "induced-drag factor K2", gt=0.0, le=1.0) = _default(Aircraft, "k2")
+    cl_alpha_per_rad: number("1/rad", "lift-curve slope C_La", gt=0.0, le=20.0) = _default(Aircraft, "cl_alpha_per_rad")
+    alpha_cl0_deg: number("deg", "zero-lift angle of attack", ge=-20.0, le=20.0) = _default(Aircraft, "alpha_cl0_deg")
+    thrust_inclination_deg: number("deg", "thrust inclination tau", ge=-20.0, le=20.0) = _default(
+        Aircraft, "thrust_inclination_deg"
+    )
+    ff0_kg_h: number("kg/h", "fuel flow per engine: constant term", ge=-1e4, le=1e4) = _default(Aircraft, "ff0_kg_h")
+    ff_mass_kg_h_per_kg: number("kg/h/kg", "fuel flow per engine: per kg of mass", ge=-1.0, le=1.0) = _default(
+        Aircraft, "ff_mass_kg_h_per_kg"
+    )
+    ff_thrust_kg_h_per_n: number("kg/h/N", "fuel flow per engine: per N of total thrust", ge=-1.0, le=1.0) = _default(
+        Aircraft, "ff_thrust_kg_h_per_n"
+    )
+    engines: integer("engines burning the fuel flow each", ge=1, le=8) = _default(Aircraft, "engines")
+    zero_fuel_mass_kg: number("kg", "zero-fuel mass", gt=0.0, le=1e6) = _default(Aircraft, "zero_fuel_mass_kg")
+    tas_temperature: Temperature = Field(
+        _default(Aircraft, "tas_temperature"), description="temperature of Mach -> TAS: the weather's real air "
+        "temperature, the ISA's at the FL, or the ISA troposphere's lapse continued above 11 km"
+    )  # fmt: skip
+    density_temperature: Temperature = Field(
+        _default(Aircraft, "density_temperature"), description="temperature of the air density (same choices)"
+    )
 
 
 TurnRate = number("deg/s", "turn rate of one glide of the locus", ge=-10.0, le=10.0)
@@ -286,7 +349,11 @@ TurnRate = number("deg/s", "turn rate of one glide of the locus", ge=-10.0, le=1
 class Glide(Table):
     """[glide]: the engines-out glide after the 7th arc."""
 
-    duration_min: number("min", "glide at constant heading after t7, ending at point E", ge=0.0, le=60.0) = 9.0
+    descent: Literal["paper", "best-glide"] = Field(
+        "paper", description="paper: reaches the sea duration_min after t7 (the sink rate follows); best-glide: "
+        "sink TAS/(L/D)max, however long it takes"
+    )  # fmt: skip
+    duration_min: number("min", "the paper descent: t7 to the sea at point E", gt=0.0, le=60.0) = 9.0
     locus_turn_rates_deg_s: list[TurnRate] = Field(
         [round(-1.5 + 0.25 * i, 3) for i in range(13)],
         description="turn rates of the glides of the end-point locus E* [deg/s]",
@@ -367,6 +434,7 @@ class ProblemFile(Table):
     observations: Observations = Field(default_factory=Observations)
     fuel: Fuel = Field(default_factory=Fuel)
     glide: Glide = Field(default_factory=Glide)
+    aircraft: AircraftSection = Field(default_factory=AircraftSection)
     parameters: Parameters
     search: dict[str, Box] = Field(default_factory=dict, description="grid-method boxes [search.NAME]")
     sweep: Sweep = Field(default_factory=Sweep)

@@ -24,6 +24,7 @@ from pydantic import ValidationError
 from ..core.constants import T7_S
 from ..core.errors import Mh370Error, ProblemFileError
 from ..core.timebase import format_clock, parse_utc
+from ..models.aircraft import Aircraft, FuelBookkeeping
 from ..models.satellite import ephemeris
 from .model import SPEED_KEYS, ProblemFile, first_fault
 
@@ -99,6 +100,9 @@ class Problem:
     fuel_confirmed_pct: float
     glide_duration_s: float
     glide_locus_turn_rates_deg_s: tuple[float, ...]
+    glide_descent: str
+    aircraft: Aircraft
+    bookkeeping: FuelBookkeeping
     bounds: dict[str, Bound]
     search: dict[str, dict[str, Axis]]
     solver: dict[str, Any]
@@ -252,6 +256,18 @@ def load_problem(path: str | Path) -> Problem:
         fuel_confirmed_pct=f.fuel.confirmed_within_pct,
         glide_duration_s=60.0 * f.glide.duration_min,
         glide_locus_turn_rates_deg_s=tuple(f.glide.locus_turn_rates_deg_s),
+        glide_descent=f.glide.descent,
+        aircraft=Aircraft(**f.aircraft.model_dump()),
+        bookkeeping=FuelBookkeeping(
+            t_takeoff_s=parse_utc(f.fuel.takeoff_utc),
+            fuel_at_takeoff_kg=f.fuel.fuel_at_takeoff_kg,
+            t_acars_s=parse_utc(f.fuel.acars_utc),
+            fuel_at_acars_kg=f.fuel.fuel_at_acars_kg,
+            average_flow_kg_h=f.fuel.average_flow_kg_h,
+            takeoff_climb_ft=f.fuel.takeoff_climb_ft,
+            acars_fl=f.fuel.acars_fl,
+            manoeuvre_fl=tuple(f.fuel.manoeuvre_fl),
+        ),
         bounds={
             "ttt_min": _bound(p.ttt_min),
             "tk_deg": _bound(p.tk_deg),

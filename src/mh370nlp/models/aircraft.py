@@ -1,15 +1,23 @@
-"""Boeing 777-200ER (9M-MRO, Trent 892) aerodynamic and fuel model of the optimal-search paper (METHOD.md section 7).
+"""Boeing 777-200ER (9M-MRO, Trent 892): the aerodynamic and fuel model of the optimal-search paper, as data.
 
 Both backends.  Units: mass kg, force N, speed m/s, density kg/m^3, fuel flow kg/s unless a name says kg/h.
 
 * C_L = C_La (alpha - alpha_CL0),  C_D = C_D0 + K2 C_L^2
 * L = q S C_L,  D = q S C_D,  q = rho V^2 / 2
-* T cos(alpha + tau) = D  and  T sin(alpha + tau) + L = n m g cos(gamma)   (level flight: gamma = 0; a banked turn
-  has load factor n = 1/cos(bank)); tau is the thrust inclination (not given by the paper: 0 by default).
-* Fuel flow per engine FF = 31.47 + 0.004923 m + 0.01895 T.  The paper gives no units.  We read FF in kg/h, m in
-  kg and T as the *total* thrust in N; the aircraft burns 2 FF.  That reading gives 6.1-6.4 t/h at 208-218 t near
-  FL350 M0.84 (the ACARS average at 17:07 was 6406 kg/h), while reading T per engine gives an unrealistic
-  4.1 t/h.  ``tests/test_aircraft.py`` checks the burn rate.
+* T cos(alpha + tau) = D  and  T sin(alpha + tau) + L = n m g  (a banked turn has load factor n = 1/cos(bank));
+  tau is the thrust inclination (not given by the paper: 0 by default).
+* Fuel flow per engine FF = FF0 + FF_m m + FF_T T (the paper's eq. 20, Table 6: 31.47, 0.004923, 0.01895).  The
+  paper gives no units; read as kg/h with m in kg and T the *total* thrust in N, the aircraft burns 2 FF: 6.1 t/h
+  at 210 t near FL350 M0.84 (the ACARS average at 17:07 was 6406 kg/h); reading T per engine gives 4.1 t/h.
+
+Every number is a field of :class:`Aircraft`, stated in the problem file's ``[aircraft]`` section with its
+provenance, so that the model can be calibrated (``mh370nlp calibrate``).  The paper gives C_La, C_D0, alpha_CL0
+and K2 (its Table 5) and the fuel-flow coefficients; it does not give the wing area S, tau, the masses, or how it
+formed the air density and the true airspeed.  ``tas_temperature`` and ``density_temperature`` name the
+temperature used for each: the real air temperature of the weather grid, the ISA temperature at the flight level,
+or the ISA troposphere's lapse continued above the tropopause.
+
+:class:`FuelBookkeeping` is the paper's fuel count from engine start to the radar fix (METHOD.md section 7).
 """
 
 from __future__ import annotations
@@ -18,80 +26,109 @@ from dataclasses import dataclass
 
 from ..core import ops
 from ..core.constants import DEG, FT_M, G0_M_S2
-from .atmosphere import air_density_kg_m3, isa_pressure_pa, isa_temperature_k
+from .atmosphere import (
+    LAPSE_K_M,
+    T0_K,
+    air_density_kg_m3,
+    fl_to_m,
+    isa_pressure_pa,
+    isa_temperature_k,
+)
 
-# Aerodynamics (optimal-search paper)
-CL_ALPHA_PER_RAD = 5.1  # lift-curve slope, 1/rad
-CD0 = 0.013  # zero-lift drag coefficient, -
-ALPHA_CL0_RAD = -2.8 * DEG  # zero-lift angle of attack, rad
-K2 = 0.047  # induced-drag factor, -
-WING_AREA_M2 = 427.8  # reference wing area, m^2
-THRUST_INCLINATION_RAD = 0.0  # tau, engine thrust line to body axis, rad (not given: 0)
-N_ENGINES = 2
-
-# Fuel flow per engine, kg/h = FF0 + FF_M * m[kg] + FF_T * T_total[N]
-FF0_KG_H = 31.47
-FF_M_KG_H_PER_KG = 0.004923
-FF_T_KG_H_PER_N = 0.01895
-
-# Masses and fuel bookkeeping (METHOD.md section 7; Malaysian factual information report)
-ZERO_FUEL_MASS_KG = 174_369.0
-FUEL_AT_ENGINE_START_KG = 49_100.0
-FUEL_AT_1707_KG = 43_800.0  # last ACARS report, 17:07 UTC
-FUEL_FLOW_AVG_KG_H = 6406.0  # average fuel flow 17:07-18:22
-JET_A1_SPECIFIC_ENERGY_J_KG = 43.02e6
-ENGINE_EFFICIENCY = 0.3232
-T_ACARS_S = 17 * 3600.0 + 7 * 60.0  # 17:07:00
+TEMPERATURES = ("real", "isa", "isa-no-tropopause")
 
 
-def _qs(rho, tas):
-    return 0.5 * rho * tas * tas * WING_AREA_M2
+@dataclass(frozen=True)
+class Aircraft:
+    """Every number of the aircraft model (see the module doc); defaults are the paper's and the 777-200ER's."""
+
+    wing_area_m2: float = 427.8  # 777-200ER reference area (not in the paper)
+    cd0: float = 0.013  # zero-lift drag coefficient (paper Table 5)
+    k2: float = 0.047  # induced-drag factor (paper Table 5)
+    cl_alpha_per_rad: float = 5.1  # lift-curve slope (paper Table 5)
+    alpha_cl0_deg: float = -2.8  # zero-lift angle of attack (paper Table 5)
+    thrust_inclination_deg: float = 0.0  # tau (not in the paper)
+    ff0_kg_h: float = 31.47  # fuel flow per engine, constant term (paper eq. 20)
+    ff_mass_kg_h_per_kg: float = 0.004923  # per kg of mass
+    ff_thrust_kg_h_per_n: float = 0.01895  # per N of total thrust
+    engines: int = 2
+    zero_fuel_mass_kg: float = 174_369.0  # Malaysian factual information report
+    tas_temperature: str = "real"  # the temperature of Mach -> TAS
+    density_temperature: str = "real"  # the temperature of the air density
+
+    def __post_init__(self) -> None:
+        for name in ("tas_temperature", "density_temperature"):
+            if getattr(self, name) not in TEMPERATURES:
+                raise ValueError(f"{name} must be one of {TEMPERATURES}, not {getattr(self, name)!r}")
+
+    # ----------------------------------------------------------------------------- atmosphere
+    def temperature_k(self, convention: str, fl, t_real_k):
+        """The temperature (K) a convention uses at flight level ``fl`` where the air is at ``t_real_k``."""
+        if convention == "real":
+            return t_real_k
+        h = fl_to_m(fl)
+        if convention == "isa":
+            return isa_temperature_k(h) + 0.0 * t_real_k
+        return T0_K - LAPSE_K_M * h + 0.0 * t_real_k  # the tropospheric lapse, continued above 11 km
+
+    def tas_temperature_k(self, fl, t_real_k):
+        return self.temperature_k(self.tas_temperature, fl, t_real_k)
+
+    def density_kg_m3(self, p_pa, fl, t_real_k):
+        """Air density at pressure ``p_pa`` under the density convention."""
+        return air_density_kg_m3(p_pa, self.temperature_k(self.density_temperature, fl, t_real_k))
+
+    # ---------------------------------------------------------------------------- force balance
+    def _qs(self, rho, tas):
+        return 0.5 * rho * tas * tas * self.wing_area_m2
+
+    def level_flight_thrust_n(self, mass_kg, tas_m_s, rho_kg_m3, load_factor=1.0):
+        """Total thrust (N) for steady flight at load factor ``load_factor`` (1 in level flight).
+
+        The force balance is implicit in alpha (the thrust's lift share depends on alpha); two fixed-point steps
+        converge below 1e-6 relative because that share is about 0.1 % of the weight."""
+        qs = self._qs(rho_kg_m3, tas_m_s)
+        weight = load_factor * mass_kg * G0_M_S2
+        tau = self.thrust_inclination_deg * DEG
+        a0 = self.alpha_cl0_deg * DEG
+        cl = weight / qs
+        thrust = qs * (self.cd0 + self.k2 * cl * cl)
+        for _ in range(2):
+            alpha = cl / self.cl_alpha_per_rad + a0
+            cl = (weight - thrust * ops.sin(alpha + tau)) / qs
+            alpha = cl / self.cl_alpha_per_rad + a0
+            thrust = qs * (self.cd0 + self.k2 * cl * cl) / ops.cos(alpha + tau)
+        return thrust
+
+    def fuel_flow_kg_h(self, mass_kg, thrust_n):
+        """Aircraft fuel flow (kg/h, all engines) at mass ``mass_kg`` and total thrust ``thrust_n``."""
+        per_engine = self.ff0_kg_h + self.ff_mass_kg_h_per_kg * mass_kg + self.ff_thrust_kg_h_per_n * thrust_n
+        return self.engines * per_engine
+
+    def cruise_fuel_flow_kg_s(self, mass_kg, tas_m_s, rho_kg_m3, load_factor=1.0):
+        """Fuel flow (kg/s) in steady level flight."""
+        thrust = self.level_flight_thrust_n(mass_kg, tas_m_s, rho_kg_m3, load_factor)
+        return self.fuel_flow_kg_h(mass_kg, thrust) / 3600.0
+
+    # -------------------------------------------------------------------------------- gliding
+    def best_glide_cl(self) -> float:
+        """Lift coefficient of the best lift-to-drag ratio, sqrt(C_D0 / K2)."""
+        return (self.cd0 / self.k2) ** 0.5
+
+    def best_glide_ratio(self) -> float:
+        """(L/D)_max = 1 / (2 sqrt(C_D0 K2)), about 20.2 with the paper's coefficients."""
+        return 1.0 / (2.0 * (self.cd0 * self.k2) ** 0.5)
+
+    def glide_tas_m_s(self, mass_kg, rho_kg_m3):
+        """True airspeed (m/s) of an engines-out glide at the best glide ratio."""
+        return ops.sqrt(2.0 * mass_kg * G0_M_S2 / (rho_kg_m3 * self.wing_area_m2 * self.best_glide_cl()))
+
+    def mass_kg(self, fuel_t):
+        """Aircraft mass (kg) with ``fuel_t`` tonnes of fuel."""
+        return self.zero_fuel_mass_kg + 1000.0 * fuel_t
 
 
-def level_flight_thrust_n(mass_kg, tas_m_s, rho_kg_m3, load_factor=1.0, tau_rad: float = THRUST_INCLINATION_RAD):
-    """Total thrust (N) for steady flight at load factor ``load_factor`` (1 in level flight).
-
-    The force balance is implicit in alpha (the thrust's lift share depends on alpha); two fixed-point steps
-    converge below 1e-6 relative because that share is about 0.1 % of the weight."""
-    qs = _qs(rho_kg_m3, tas_m_s)
-    weight = load_factor * mass_kg * G0_M_S2
-    cl = weight / qs
-    thrust = qs * (CD0 + K2 * cl * cl)
-    for _ in range(2):
-        alpha = cl / CL_ALPHA_PER_RAD + ALPHA_CL0_RAD
-        cl = (weight - thrust * ops.sin(alpha + tau_rad)) / qs
-        alpha = cl / CL_ALPHA_PER_RAD + ALPHA_CL0_RAD
-        thrust = qs * (CD0 + K2 * cl * cl) / ops.cos(alpha + tau_rad)
-    return thrust
-
-
-def fuel_flow_kg_h(mass_kg, thrust_n):
-    """Aircraft fuel flow (kg/h, both engines) at mass ``mass_kg`` and total thrust ``thrust_n``."""
-    return N_ENGINES * (FF0_KG_H + FF_M_KG_H_PER_KG * mass_kg + FF_T_KG_H_PER_N * thrust_n)
-
-
-def cruise_fuel_flow_kg_s(mass_kg, tas_m_s, rho_kg_m3, load_factor=1.0):
-    """Fuel flow (kg/s) in steady level flight."""
-    return fuel_flow_kg_h(mass_kg, level_flight_thrust_n(mass_kg, tas_m_s, rho_kg_m3, load_factor)) / 3600.0
-
-
-# --------------------------------------------------------------------------------------- gliding
-def best_glide_cl() -> float:
-    """Lift coefficient of the best lift-to-drag ratio, sqrt(C_D0 / K2)."""
-    return (CD0 / K2) ** 0.5
-
-
-def best_glide_ratio() -> float:
-    """(L/D)_max = 1 / (2 sqrt(C_D0 K2)), about 20.2."""
-    return 1.0 / (2.0 * (CD0 * K2) ** 0.5)
-
-
-def glide_tas_m_s(mass_kg, rho_kg_m3):
-    """True airspeed (m/s) of an engines-out glide at the best glide ratio."""
-    return ops.sqrt(2.0 * mass_kg * G0_M_S2 / (rho_kg_m3 * WING_AREA_M2 * best_glide_cl()))
-
-
-def glide_isa_density(h_m):
+def isa_density_kg_m3(h_m):
     """ISA air density (kg/m^3) at pressure altitude ``h_m`` (the glide leaves the weather grid's levels)."""
     return air_density_kg_m3(isa_pressure_pa(h_m), isa_temperature_k(h_m))
 
@@ -99,51 +136,53 @@ def glide_isa_density(h_m):
 # ---------------------------------------------------------------------------- fuel bookkeeping
 @dataclass(frozen=True)
 class FuelBookkeeping:
-    """Fuel from the last ACARS report (17:07) to the last radar fix (18:22), METHOD.md section 7.
+    """The optimal-search paper's fuel count up to the radar fix (METHOD.md section 7).
 
-    burn = FF_avg * dt + (dE_potential + dE_kinetic) / (specific energy * efficiency), where the potential
-    energy counts the climbs of the manoeuvres (FL350 -> FL450, the descent to FL120 recovers nothing, then
-    FL120 -> the cruise FL) and the kinetic energy counts the net change from the 17:07 speed to the cruise
-    true airspeed.  All values kg, s, m/s."""
+    The climb fuel is potential energy only, at one average mass and one efficiency, so it is proportional to the
+    height climbed; the constant comes from the take-off leg, which climbs ``takeoff_climb_ft`` from the field to
+    FL350 and burns ``fuel_at_takeoff_kg - fuel_at_acars_kg - average_flow_kg_h * (t_acars - t_takeoff)`` above
+    the average flow (2 025.6 kg).  From the last ACARS report to the radar fix the aircraft burns the average flow
+    plus the climb fuel of its manoeuvres: from ``acars_fl`` through each of ``manoeuvre_fl`` to the cruise FL
+    (a descent recovers nothing).  For FL390: 7 920.3 + 2 145.6 = 10 065.9 kg (the paper prints 10 065.3)."""
 
-    fuel_1707_kg: float
-    burn_average_kg: float
-    burn_potential_kg: float
-    burn_kinetic_kg: float
+    t_takeoff_s: float = 16 * 3600.0 + 41 * 60.0 + 43.0  # 16:41:43
+    fuel_at_takeoff_kg: float = 48_612.2  # 49 100 kg at engine start minus 457.8 kg of taxi
+    t_acars_s: float = 17 * 3600.0 + 7 * 60.0 + 49.0  # t_A, 17:07:49, the last ACARS report
+    fuel_at_acars_kg: float = 43_800.0
+    average_flow_kg_h: float = 6406.0  # FF_avg
+    takeoff_climb_ft: float = 34_930.0  # the field to FL350
+    acars_fl: float = 350.0
+    manoeuvre_fl: tuple[float, ...] = (450.0, 120.0)
 
     @property
-    def burn_kg(self) -> float:
-        return self.burn_average_kg + self.burn_potential_kg + self.burn_kinetic_kg
+    def climb_fuel_kg_per_ft(self) -> float:
+        dt_h = (self.t_acars_s - self.t_takeoff_s) / 3600.0
+        above = self.fuel_at_takeoff_kg - self.fuel_at_acars_kg - self.average_flow_kg_h * dt_h
+        return above / self.takeoff_climb_ft
 
-    @property
-    def fuel_1822_kg(self) -> float:
-        return self.fuel_1707_kg - self.burn_kg
+    def climb_ft(self, cruise_fl):
+        """Height climbed (ft) from the ACARS level through the manoeuvres to ``cruise_fl`` (both backends)."""
+        levels = (self.acars_fl, *self.manoeuvre_fl, cruise_fl)
+        climb = 0.0 * cruise_fl
+        for a, b in zip(levels[:-1], levels[1:], strict=True):
+            climb = climb + ops.fmax(b - a, 0.0) * 100.0
+        return climb
+
+    def average_burn_kg(self, t_s: float) -> float:
+        """The average flow's burn from t_A to ``t_s``."""
+        return self.average_flow_kg_h * (t_s - self.t_acars_s) / 3600.0
+
+    def burn_kg(self, t_s: float, cruise_fl):
+        """Fuel burnt from t_A to ``t_s`` (the radar fix) for a cruise at ``cruise_fl`` (both backends)."""
+        return self.average_burn_kg(t_s) + self.climb_fuel_kg_per_ft * self.climb_ft(cruise_fl)
+
+    def fuel_kg(self, t_s: float, cruise_fl):
+        """Fuel on board at ``t_s`` (the radar fix) for a cruise at ``cruise_fl``."""
+        return self.fuel_at_acars_kg - self.burn_kg(t_s, cruise_fl)
+
+    def fuel_error_base_s(self, t7_s: float) -> float:
+        """The time the fuel error's per cent refers to: t_A to t7 (25 900 s; the paper's +-1 % is 259 s)."""
+        return t7_s - self.t_acars_s
 
 
-def fuel_bookkeeping(
-    cruise_fl,
-    cruise_tas_m_s=250.0,
-    *,
-    t_radar_s: float = 18 * 3600.0 + 22 * 60.0,
-    fl_1707: float = 350.0,
-    tas_1707_m_s: float = 867.0 / 3.6,
-    climb_profile_fl: tuple[float, ...] = (450.0, 120.0),
-):
-    """Fuel bookkeeping 17:07 -> 18:22 (see :class:`FuelBookkeeping`); ``cruise_fl`` may be symbolic.
-
-    The mass for the energy terms is the 17:07 mass.  For a cruise at FL390 this gives about 9.75 t (the paper
-    quotes about 10 065 kg; it does not state the speeds and masses it used)."""
-    mass = ZERO_FUEL_MASS_KG + FUEL_AT_1707_KG
-    levels = (fl_1707, *climb_profile_fl, cruise_fl)
-    climb_ft = 0.0
-    for a, b in zip(levels[:-1], levels[1:], strict=True):
-        climb_ft = climb_ft + ops.fmax(b - a, 0.0) * 100.0
-    de_pot = mass * G0_M_S2 * climb_ft * FT_M
-    de_kin = 0.5 * mass * (cruise_tas_m_s * cruise_tas_m_s - tas_1707_m_s * tas_1707_m_s)
-    per_kg = JET_A1_SPECIFIC_ENERGY_J_KG * ENGINE_EFFICIENCY
-    return FuelBookkeeping(
-        fuel_1707_kg=FUEL_AT_1707_KG,
-        burn_average_kg=FUEL_FLOW_AVG_KG_H * (t_radar_s - T_ACARS_S) / 3600.0,
-        burn_potential_kg=de_pot / per_kg,
-        burn_kinetic_kg=de_kin / per_kg,
-    )
+__all__ = ["TEMPERATURES", "Aircraft", "FT_M", "FuelBookkeeping", "isa_density_kg_m3"]

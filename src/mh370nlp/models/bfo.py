@@ -45,8 +45,6 @@ SAT_NOMINAL_ECEF_M = (
 )
 
 
-
-
 # ----------------------------------------------------------------------------------------- terms
 def uplink_aircraft_hz(t_s, p_ecef, v_ecef, *, eph=None, f_up_hz: float = F_UP_HZ):
     """Aircraft part of the uplink Doppler (Hz): (F_up / c) (-v_p) . (p - s) / |p - s|."""

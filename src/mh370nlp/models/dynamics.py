@@ -21,14 +21,22 @@ State ``x = (lat_deg, lon_deg, track_deg, fuel_t)``; parameters ``p = (ttt_min, 
   turn goes left when TK < track0 and right when TK > track0 (a right turn to 189 deg is TK = 549).
 * Cruise at constant true track TK (a rhumb line: FMS/LNAV track hold), constant flight level and constant
   Mach (or TAS).  The heading corrects for the crosswind (wind triangle).
-* Fuel: d(fuel)/dt = -fuel flow of the aircraft model at the local air density and TAS, with the load factor
-  of the bank during the turn.
+* Fuel: d(fuel)/dt = -fuel flow of the aircraft model (:class:`~mh370nlp.models.aircraft.Aircraft`) at the
+  air density and TAS of its atmosphere conventions, with the load factor of the bank during the turn.  The fuel
+  at the radar fix comes from the paper's bookkeeping (:class:`~mh370nlp.models.aircraft.FuelBookkeeping`).
 
-The glide after fuel exhaustion
--------------------------------
-State ``g = (lat_deg, lon_deg, h_m)``; parameters ``(heading_deg, turn_rate_deg_s, mass_kg)``: constant heading
-(no crosswind correction; a non-zero turn rate gives the turning glides of the locus E*), best-glide TAS in ISA
-density, sink rate TAS / (L/D)_max, winds from the grid (clamped to its levels, which end near FL265).
+The glide after fuel exhaustion, to the sea
+-------------------------------------------
+State ``g = (lat_deg, lon_deg, h_m, dist_m)``; parameters ``(heading_deg, turn_rate_deg_s, mass_kg, t_start_s,
+sink_m_s)``: constant heading (no crosswind correction; a non-zero turn rate gives the turning glides of the
+locus E*), best-glide TAS in ISA density, winds from the grid (clamped to its levels, which end near FL265).
+The descent is ``glide_descent``:
+
+* ``"paper"``: the optimal-search paper's, which reaches the sea the stated time after t7; the sink rate is what
+  it must be to do that, the height at t7 over the duration (``sink_m_s``);
+* ``"best-glide"``: the physical one, sink rate TAS / (L/D)_max, however long it takes.
+
+Either way the end point E is where the descent reaches the surface (h = 0).
 """
 
 from __future__ import annotations
@@ -37,9 +45,8 @@ from dataclasses import dataclass
 
 from ..core import ops
 from ..core.constants import DEG, G0_M_S2, KT_M_S
-from . import aircraft
+from .aircraft import Aircraft, FuelBookkeeping, isa_density_kg_m3
 from .atmosphere import (
-    air_density_kg_m3,
     fl_to_m,
     isa_pressure_hpa_from_fl,
     mach_to_tas_m_s,
@@ -49,7 +56,8 @@ from .geodesy import rhumb_rates
 
 STATE_NAMES = ("lat_deg", "lon_deg", "track_deg", "fuel_t")
 PARAM_NAMES = ("ttt_min", "tk_deg", "speed", "fl")
-GLIDE_STATE_NAMES = ("lat_deg", "lon_deg", "h_m")
+GLIDE_STATE_NAMES = ("lat_deg", "lon_deg", "h_m", "dist_m")
+GLIDE_DESCENTS = ("paper", "best-glide")
 
 
 @dataclass(frozen=True)
@@ -64,6 +72,10 @@ class FlightModel:
     speed_mode: str = "mach"  # "mach" | "tas"
     turn_tau_s: float = 10.0
     turn_delta_deg: float = 10.0
+    aircraft: Aircraft = Aircraft()
+    bookkeeping: FuelBookkeeping = FuelBookkeeping()
+    glide_descent: str = "paper"  # "paper" | "best-glide"
+    glide_duration_s: float = 540.0  # the "paper" descent reaches the sea this long after t7
 
     # ------------------------------------------------------------------------------- air data
     def air(self, t_s, lat_deg, lon_deg, speed, fl, weather):
@@ -71,10 +83,10 @@ class FlightModel:
         p_hpa = isa_pressure_hpa_from_fl(fl)
         u, v, t_k = weather.uvt(t_s, p_hpa, lat_deg, lon_deg)
         if self.speed_mode == "mach":
-            tas = mach_to_tas_m_s(speed, t_k)
+            tas = mach_to_tas_m_s(speed, self.aircraft.tas_temperature_k(fl, t_k))
         else:
             tas = speed * KT_M_S + 0.0 * t_k
-        rho = air_density_kg_m3(p_hpa * 100.0, t_k)
+        rho = self.aircraft.density_kg_m3(p_hpa * 100.0, fl, t_k)
         return u, v, t_k, tas, rho
 
     @staticmethod
@@ -96,11 +108,10 @@ class FlightModel:
 
     # ------------------------------------------------------------------------------------ start
     def start_state(self, p, weather):
-        """The state at the radar fix (both backends): its fuel from the 17:07 -> 18:22 bookkeeping, which
-        depends on the cruise FL and speed."""
+        """The state at the radar fix (both backends): its fuel from the paper's bookkeeping, which depends on the
+        cruise FL (the climbs of the manoeuvres before the radar fix end at it)."""
         ttt, tk, speed, fl = p
-        _, _, _, tas, _ = self.air(self.t_radar_s, self.lat0_deg, self.lon0_deg, speed, fl, weather)
-        fuel = aircraft.fuel_bookkeeping(fl, tas, t_radar_s=self.t_radar_s).fuel_1822_kg
+        fuel = self.bookkeeping.fuel_kg(self.t_radar_s, fl)
         zero = 0.0 * ttt
         return [self.lat0_deg + zero, self.lon0_deg + zero, self.track0_deg + zero, fuel / 1000.0]
 
@@ -118,8 +129,8 @@ class FlightModel:
         omega_deg_s = G0_M_S2 * tan_bank / tas / DEG
         dtrack = -omega_deg_s * s * r
         load = 1.0 + (1.0 / float(ops.cos(self.bank_deg * DEG)) - 1.0) * s * r * r
-        mass = aircraft.ZERO_FUEL_MASS_KG + 1000.0 * fuel_t
-        dfuel = -aircraft.cruise_fuel_flow_kg_s(mass, tas, rho, load) / 1000.0
+        mass = self.aircraft.mass_kg(fuel_t)
+        dfuel = -self.aircraft.cruise_fuel_flow_kg_s(mass, tas, rho, load) / 1000.0
         return dlat, dlon, dtrack, dfuel
 
     def flight_data(self, t_s, x, p, weather) -> dict:
@@ -128,7 +139,7 @@ class FlightModel:
         ttt, tk, speed, fl = p
         u, v, t_k, tas, rho = self.air(t_s, lat, lon, speed, fl, weather)
         gs, heading = self.wind_triangle(tas, track, u, v)
-        mass = aircraft.ZERO_FUEL_MASS_KG + 1000.0 * fuel_t
+        mass = self.aircraft.mass_kg(fuel_t)
         return {
             "gs_m_s": gs,
             "tas_m_s": tas,
@@ -137,24 +148,24 @@ class FlightModel:
             "wind_u_m_s": u,
             "wind_v_m_s": v,
             "air_temperature_k": t_k,
-            "fuel_flow_kg_h": aircraft.cruise_fuel_flow_kg_s(mass, tas, rho) * 3600.0,
+            "fuel_flow_kg_h": self.aircraft.cruise_fuel_flow_kg_s(mass, tas, rho) * 3600.0,
             "ve_m_s": gs * ops.sin(track * DEG),
             "vn_m_s": gs * ops.cos(track * DEG),
         }
 
     # ----------------------------------------------------------------------------------- glide
-    @staticmethod
-    def glide_rates(t_s, g, q, weather):
-        """Glide derivatives (deg/s, deg/s, m/s); ``q = (heading0_deg, turn_rate_deg_s, mass_kg, t_start_s)``."""
-        lat, lon, h = g
-        heading0, turn_rate, mass, t_start = q
+    def glide_rates(self, t_s, g, q, weather):
+        """Glide derivatives (deg/s, deg/s, m/s, m/s); ``q = (heading0_deg, turn_rate_deg_s, mass_kg, t_start_s,
+        sink_m_s)`` (``sink_m_s`` is used by the ``"paper"`` descent only)."""
+        lat, lon, h, _ = g
+        heading0, turn_rate, mass, t_start, sink = q
         heading = heading0 + turn_rate * (t_s - t_start)
         hc = ops.fmax(h, 0.0)
-        rho = aircraft.glide_isa_density(hc)
-        tas = aircraft.glide_tas_m_s(mass, rho)
+        tas = self.aircraft.glide_tas_m_s(mass, isa_density_kg_m3(hc))
         p_hpa = isa_pressure_hpa_from_fl(hc / 30.48)
         u, v, _ = weather.uvt(t_s, p_hpa, lat, lon)
         ve = tas * ops.sin(heading * DEG) + u
         vn = tas * ops.cos(heading * DEG) + v
         dlat, dlon = rhumb_rates(lat, hc, ve, vn)
-        return dlat, dlon, -tas / aircraft.best_glide_ratio()
+        dh = -sink if self.glide_descent == "paper" else -tas / self.aircraft.best_glide_ratio()
+        return dlat, dlon, dh, ops.sqrt(ve * ve + vn * vn)

@@ -19,7 +19,8 @@ from .. import __version__
 from ..core.constants import FT_M, KT_M_S
 from ..core.errors import WeatherDomainError
 from ..core.timebase import format_utc
-from ..models import aircraft, bfo, bto, geodesy
+from ..models import bfo, bto, geodesy
+from ..models.aircraft import isa_density_kg_m3
 from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl, isa_temperature_k, speed_of_sound_m_s
 from ..results.io import json_safe
 from ..results.solution import HandshakeFit, Solution
@@ -74,12 +75,13 @@ def glide_kinematics(traj: Trajectory, t_s: float, weather) -> Kinematics:
     """Velocity and air data during the glide (for BFO predictions after t7)."""
     g = traj.glide_at(t_s)
     q = traj.glide_q
-    dlat, dlon, dh = (float(v) for v in traj.nlp.model.glide_rates(t_s, list(g), list(q), weather))
-    lat, lon, h = (float(v) for v in g)
+    model = traj.nlp.model
+    dlat, dlon, dh, _ = (float(v) for v in model.glide_rates(t_s, list(g), list(q), weather))
+    lat, lon, h, _ = (float(v) for v in g)
     vn = math.radians(dlat) * (float(geodesy.meridian_radius_m(lat)) + h)
     ve = math.radians(dlon) * (float(geodesy.prime_vertical_radius_m(lat)) + h) * math.cos(math.radians(lat))
     hc = max(h, 0.0)
-    tas = float(aircraft.glide_tas_m_s(q[2], aircraft.glide_isa_density(hc)))
+    tas = float(model.aircraft.glide_tas_m_s(q[2], isa_density_kg_m3(hc)))
     mach = tas / float(speed_of_sound_m_s(isa_temperature_k(hc)))
     heading = float(q[0] + q[1] * (t_s - q[3]))
     return Kinematics(lat, lon, h, ve, vn, dh, math.hypot(ve, vn), tas, heading, math.degrees(math.atan2(ve, vn)),
@@ -134,11 +136,10 @@ def handshake_fit(ctx: FitContext, hs, k: Kinematics, bias_hz: float) -> Handsha
 def handshake_fits(ctx: FitContext, traj: Trajectory, weather) -> list[HandshakeFit]:
     """Every handshake of the table from the start to the end of the glide."""
     prob = ctx.problem
-    t_end = traj.t7_s + prob.glide_duration_s
     return [
         handshake_fit(ctx, hs, kinematics_at(traj, hs.time_s, weather), traj.result.bfo_bias_hz)
         for hs in ctx.table
-        if prob.t0_s <= hs.time_s <= t_end
+        if prob.t0_s <= hs.time_s <= traj.t_end_s
     ]
 
 
@@ -183,36 +184,48 @@ def parameters_section(ctx: FitContext, traj: Trajectory) -> dict:
 
 
 def fuel_section(ctx: FitContext, traj: Trajectory) -> dict:
-    """Fuel at the radar fix and at t7, and the fuel error: predicted exhaustion minus t7 (negative: the tanks
-    run dry before t7), in s and in % of the flight time from the radar fix to t7."""
-    prob = ctx.problem
+    """Fuel at the radar fix and at t7, and the fuel error: the predicted exhaustion time minus t7 (negative: the
+    tanks run dry before t7), in s and in % of the time from the last ACARS report (t_A) to t7."""
+    prob, model = ctx.problem, traj.nlp.model
+    book = model.bookkeeping
     t_ex = traj.fuel_exhaustion_s() if traj.result.success else float("nan")
-    flight_time = traj.t7_s - prob.t0_s
     err_s = t_ex - traj.t7_s
-    err_pct = 100.0 * err_s / flight_time
+    base_s = book.fuel_error_base_s(traj.t7_s)
+    err_pct = 100.0 * err_s / base_s
+    fl = float(traj.params[3])
     return json_safe(
         {
             "constraint": prob.fuel_constraint,
+            "fuel_at_acars_kg": book.fuel_at_acars_kg,
+            "acars_utc": format_utc(book.t_acars_s),
+            "burn_acars_to_radar_kg": float(book.burn_kg(model.t_radar_s, fl)),
+            "climb_fuel_acars_to_radar_kg": float(book.climb_fuel_kg_per_ft * book.climb_ft(fl)),
             "fuel_at_radar_kg": 1000.0 * float(traj.nodes_x[3, 0]),
             "fuel_at_t7_kg": 1000.0 * float(traj.x7[3]),
             "exhaustion_utc": format_utc(t_ex) if math.isfinite(t_ex) else None,
             "fuel_error_s": err_s,
             "fuel_error_pct": err_pct,
+            "fuel_error_base_s": base_s,
+            "fuel_error_sign": "exhaustion minus t7: negative when the tanks run dry before t7",
             "fuel_confirmed": bool(math.isfinite(err_pct) and abs(err_pct) <= prob.fuel_confirmed_pct),
-            "flight_time_s": flight_time,
-            "zero_fuel_mass_kg": aircraft.ZERO_FUEL_MASS_KG,
+            "confirmed_within_pct": prob.fuel_confirmed_pct,
+            "flight_time_s": traj.t7_s - prob.t0_s,
+            "zero_fuel_mass_kg": model.aircraft.zero_fuel_mass_kg,
         }
     )
 
 
 def end_point_section(ctx: FitContext, traj: Trajectory) -> dict:
-    g = traj.glide_x[:, -1]
+    """E: where the glide's descent reaches the sea."""
+    g = traj.glide.end
     return {
-        "time_utc": format_utc(traj.glide_t_s[-1]),
+        "time_utc": format_utc(traj.t_end_s),
         "lat_deg": float(g[0]),
         "lon_deg": float(g[1]),
         "alt_ft": float(g[2]) / FT_M,
-        "glide_duration_s": ctx.problem.glide_duration_s,
+        "glide_descent": traj.nlp.model.glide_descent,
+        "glide_duration_s": traj.glide.duration_s,
+        "glide_distance_km": float(g[3]) / 1000.0,
         "glide_heading_deg": float(np.mod(traj.glide_q[0], 360.0)),
         "t7_lat_deg": float(traj.x7[0]),
         "t7_lon_deg": float(traj.x7[1]),
@@ -220,10 +233,14 @@ def end_point_section(ctx: FitContext, traj: Trajectory) -> dict:
 
 
 def glide_locus_section(ctx: FitContext, traj: Trajectory) -> list[dict]:
-    return [
-        {"turn_rate_deg_s": rate, "lat_deg": float(g[0]), "lon_deg": float(g[1]), "alt_ft": float(g[2]) / FT_M}
-        for rate, g in traj.glide_locus(ctx.problem.glide_locus_turn_rates_deg_s)
-    ]
+    """E*: the end points of glides at constant turn rates, with the same descent."""
+    out = []
+    for rate, glide in traj.glide_locus(ctx.problem.glide_locus_turn_rates_deg_s):
+        g = glide.end
+        out.append({"turn_rate_deg_s": rate, "lat_deg": float(g[0]), "lon_deg": float(g[1]),
+                    "alt_ft": float(g[2]) / FT_M, "glide_duration_s": glide.duration_s,
+                    "glide_distance_km": float(g[3]) / 1000.0})  # fmt: skip
+    return out
 
 
 def trajectory_section(traj: Trajectory) -> list[dict]:

@@ -35,6 +35,10 @@ def flight_model(problem: Problem) -> FlightModel:
         speed_mode=problem.speed_mode,
         turn_tau_s=problem.roll_in_s,
         turn_delta_deg=problem.roll_out_deg,
+        aircraft=problem.aircraft,
+        bookkeeping=problem.bookkeeping,
+        glide_descent=problem.glide_descent,
+        glide_duration_s=problem.glide_duration_s,
     )
 
 
@@ -83,8 +87,6 @@ class FitSetup:
             T7_S,
             max_step_s=self.options.max_step_s,
             steps_per_interval=self.options.steps_per_interval,
-            glide_duration_s=problem.glide_duration_s,
-            glide_steps=self.options.glide_steps,
         )
         self.residuals = Residuals(
             problem.objective,

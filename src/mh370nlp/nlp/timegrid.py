@@ -3,8 +3,7 @@
 The events are the radar fix t0, every observation the objective uses, and t7.  Each stretch between two
 events is cut into shooting intervals of equal length, at most ``steps_per_interval * max_step_s`` long; an
 interval is integrated with ``steps_per_interval`` RK4 steps, so no step is longer than ``max_step_s`` (10 s by
-default, as in the optimal-search paper).  The glide after t7 has its own grid of ``glide_steps`` steps per
-interval.  The NLP (:mod:`mh370nlp.nlp.transcription`) and the vectorised grid search
+default, as in the optimal-search paper).  The NLP (:mod:`mh370nlp.nlp.transcription`) and the vectorised grid search
 (:mod:`mh370nlp.search.grid`) integrate on the same :class:`TimeGrid`, so a grid point's trajectory is the
 NLP's forward simulation of that point.
 """
@@ -32,7 +31,7 @@ def event_nodes(events_s: Sequence[float], max_interval_s: float) -> tuple[np.nd
 
 @dataclass(frozen=True, eq=False)
 class TimeGrid:
-    """Shooting nodes from the start to t7 and the glide's nodes after it (s after 2014-03-07T00Z).
+    """Shooting nodes from the start to t7 (s after 2014-03-07T00Z).
 
     ``obs_node[i]`` is the node of the i-th observation time given to :meth:`build` (in that order)."""
 
@@ -40,8 +39,6 @@ class TimeGrid:
     steps_per_interval: int
     obs_node: tuple[int, ...]
     t7_s: float
-    glide_nodes_s: np.ndarray
-    glide_steps: int
 
     @classmethod
     def build(
@@ -52,18 +49,13 @@ class TimeGrid:
         *,
         max_step_s: float,
         steps_per_interval: int,
-        glide_duration_s: float,
-        glide_steps: int,
     ) -> TimeGrid:
         events = [t0_s, *obs_times_s, t7_s]
         nodes, ev_index = event_nodes(events, steps_per_interval * max_step_s)
         ev_times = np.unique(np.asarray(events, dtype=float))
         obs_node = tuple(ev_index[int(np.searchsorted(ev_times, t))] for t in obs_times_s)
-        ng = max(1, math.ceil(glide_duration_s / (glide_steps * max_step_s) - 1e-9))
-        glide = float(t7_s) + np.linspace(0.0, float(glide_duration_s), ng + 1)
-        for a in (nodes, glide):
-            a.setflags(write=False)
-        return cls(nodes, int(steps_per_interval), obs_node, float(t7_s), glide, int(glide_steps))
+        nodes.setflags(write=False)
+        return cls(nodes, int(steps_per_interval), obs_node, float(t7_s))
 
     # ----------------------------------------------------------------------------------- views
     @property
@@ -80,11 +72,6 @@ class TimeGrid:
         return np.diff(self.nodes_s) / self.steps_per_interval
 
     @property
-    def glide_step_s(self) -> np.ndarray:
-        """RK4 step of each glide interval (s)."""
-        return np.diff(self.glide_nodes_s) / self.glide_steps
-
-    @property
     def rk4_steps(self) -> int:
         return self.n_intervals * self.steps_per_interval
 
@@ -92,7 +79,11 @@ class TimeGrid:
     def max_step_s(self) -> float:
         return float(np.max(self.step_s))
 
-    def interval_before(self, t_s: float, *, glide: bool = False) -> int:
+    def interval_before(self, t_s: float) -> int:
         """Index of the node at or before ``t_s`` (clipped to the grid)."""
-        nodes = self.glide_nodes_s if glide else self.nodes_s
-        return int(np.clip(np.searchsorted(nodes, t_s, side="right") - 1, 0, len(nodes) - 1))
+        return node_before(self.nodes_s, t_s)
+
+
+def node_before(nodes: np.ndarray, t_s: float) -> int:
+    """Index of the node of ascending ``nodes`` at or before ``t_s`` (clipped to them)."""
+    return int(np.clip(np.searchsorted(nodes, t_s, side="right") - 1, 0, len(nodes) - 1))

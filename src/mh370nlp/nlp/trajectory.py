@@ -13,20 +13,20 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from .transcription import NlpResult, TrajectoryNLP
+from .timegrid import node_before
+from .transcription import Glide, NlpResult, TrajectoryNLP
 
 
 @dataclass
 class Trajectory:
-    """The numbers of one run of ``nlp``: parameters, node states, and the glide from t7 (heading held)."""
+    """The numbers of one run of ``nlp``: parameters, node states, and the glide from t7 to the sea."""
 
     nlp: TrajectoryNLP
     result: NlpResult
-    glide_q: np.ndarray = field(init=False)
-    glide_x: np.ndarray = field(init=False)
+    glide: Glide = field(init=False)
 
     def __post_init__(self) -> None:
-        self.glide_q, self.glide_x = self.nlp.glide(self.x7, self.params)
+        self.glide = self.nlp.glide(self.x7, self.params)
 
     # ----------------------------------------------------------------------------------- views
     @property
@@ -43,7 +43,20 @@ class Trajectory:
 
     @property
     def glide_t_s(self) -> np.ndarray:
-        return self.nlp.time_grid.glide_nodes_s
+        return self.glide.t_s
+
+    @property
+    def glide_x(self) -> np.ndarray:
+        return self.glide.x
+
+    @property
+    def glide_q(self) -> np.ndarray:
+        return self.glide.q
+
+    @property
+    def t_end_s(self) -> float:
+        """When the glide reaches the sea (the end point E)."""
+        return float(self.glide.t_s[-1])
 
     @property
     def t7_s(self) -> float:
@@ -65,14 +78,13 @@ class Trajectory:
         return np.array(self.nlp.F(x, self.params, grid.nodes_s[k], dt / grid.steps_per_interval)).ravel()
 
     def glide_at(self, t_s: float) -> np.ndarray:
-        """Glide state (lat_deg, lon_deg, h_m) at any time of the glide."""
-        grid = self.nlp.time_grid
-        k = grid.interval_before(t_s, glide=True)
-        g = self.glide_x[:, k]
-        dt = t_s - grid.glide_nodes_s[k]
+        """Glide state (lat_deg, lon_deg, h_m, dist_m) at any time of the glide."""
+        k = node_before(self.glide.t_s, t_s)
+        g = self.glide.x[:, k]
+        dt = t_s - self.glide.t_s[k]
         if dt <= 1e-9:
             return g.copy()
-        return np.array(self.nlp.G(g, self.glide_q, grid.glide_nodes_s[k], dt / grid.glide_steps)).ravel()
+        return np.array(self.nlp.G(g, self.glide.q, self.glide.t_s[k], dt / self.nlp.glide_substeps)).ravel()
 
     def extend(self, t_to: float) -> np.ndarray:
         """The powered flight continued beyond t7 to ``t_to`` (to find when the fuel runs out)."""
@@ -104,9 +116,9 @@ class Trajectory:
             warnings.simplefilter("ignore")
             return brentq(lambda t: self.extend(t)[3], self.t7_s, t_hi, xtol=0.01)
 
-    def glide_locus(self, turn_rates_deg_s) -> list[tuple[float, np.ndarray]]:
-        """(turn rate, glide end state) for each constant turn rate of the locus E*."""
-        return [(float(r), self.nlp.glide(self.x7, self.params, turn_rate_deg_s=r)[1][:, -1]) for r in turn_rates_deg_s]
+    def glide_locus(self, turn_rates_deg_s) -> list[tuple[float, Glide]]:
+        """(turn rate, glide) for each constant turn rate of the locus E* (the same descent)."""
+        return [(float(r), self.nlp.glide(self.x7, self.params, turn_rate_deg_s=r)) for r in turn_rates_deg_s]
 
     def calm_nodes(self) -> np.ndarray:
         """Node states of the same parameters with the wind switched off (temperature kept)."""

@@ -36,11 +36,11 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+from scipy.optimize import brentq
 
 from ..core.constants import BFO_BIAS_HZ
 from ..core.errors import SolveError
 from ..inputs.model import Solver as SolverDefaults
-from ..models import aircraft
 from ..models.atmosphere import fl_to_m
 from ..models.dynamics import FlightModel
 from ..models.integrate import rk4
@@ -51,6 +51,8 @@ IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 PARAM_NAMES = ("ttt_min", "tk_deg", "speed", "fl")
 NX = 4  # powered-flight state: lat_deg, lon_deg, track_deg, fuel_t
 NP = 4  # parameters
+NG = 4  # glide state: lat_deg, lon_deg, h_m, dist_m
+NQ = 5  # glide parameters: heading0_deg, turn_rate_deg_s, mass_kg, t_start_s, sink_m_s
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,8 @@ class TranscriptionOptions:
     # the options a problem file sets default to its [solver] defaults (declared once, in inputs.model)
     max_step_s: float = SolverDefaults.model_fields["max_step_s"].default
     steps_per_interval: int = SolverDefaults.model_fields["steps_per_interval"].default
-    glide_steps: int = 27
+    glide_interval_s: float = 60.0  # the glide's reported nodes; RK4 steps of at most max_step_s between them
+    glide_max_s: float = 4 * 3600.0  # a best-glide descent that has not reached the sea by then is an error
     hessian: str = SolverDefaults.model_fields["hessian"].default  # "gauss-newton" | "limited-memory" | "exact"
     max_iter: int = SolverDefaults.model_fields["max_iter"].default
     tol: float = SolverDefaults.model_fields["tol"].default
@@ -71,6 +74,23 @@ class TranscriptionOptions:
     nlpsol_options: dict = field(default_factory=dict)
     jacobian: str = "blocks"  # "blocks" (per-interval Jacobians) | "ad" (CasADi's AD of the whole map)
     fast_weather: bool = True  # derivative-cheap symbolic weather lookup, linear grids
+
+
+@dataclass(frozen=True)
+class Glide:
+    """A glide in numbers: its parameters ``q`` (see FlightModel.glide_rates), node times and states (4, n)."""
+
+    q: np.ndarray
+    t_s: np.ndarray
+    x: np.ndarray
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.x[:, -1]
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1] - self.t_s[0])
 
 
 @dataclass
@@ -151,12 +171,17 @@ class TrajectoryNLP:
     # ----------------------------------------------------------------------------- functions
     def interval_function(self, weather, name: str = "interval") -> ca.Function:
         """x_{k+1} = F(x_k, p, t0, h): ``steps_per_interval`` RK4 steps of the powered flight."""
-        return _rk4_function(name, self.model.rates, NX, weather, self.opt.steps_per_interval, ("x", "p", "xf"),
+        return _rk4_function(name, self.model.rates, NX, NP, weather, self.opt.steps_per_interval, ("x", "p", "xf"),
                              self.opt.function_options)  # fmt: skip
 
+    @property
+    def glide_substeps(self) -> int:
+        """RK4 steps per glide interval (so that no step is longer than ``max_step_s``)."""
+        return max(1, math.ceil(self.opt.glide_interval_s / self.opt.max_step_s - 1e-9))
+
     def glide_function(self, weather, name: str = "glide") -> ca.Function:
-        """g_{k+1} = G(g_k, q, t0, h): ``glide_steps`` RK4 steps of the glide."""
-        return _rk4_function(name, self.model.glide_rates, 3, weather, self.opt.glide_steps, ("g", "q", "gf"), {})
+        """g_{k+1} = G(g_k, q, t0, h): ``glide_substeps`` RK4 steps of the glide."""
+        return _rk4_function(name, self.model.glide_rates, NG, NQ, weather, self.glide_substeps, ("g", "q", "gf"), {})
 
     def _calm_functions(self) -> dict[str, ca.Function]:
         """The interval and glide integrators with the wind switched off (temperature kept), built on first use."""
@@ -286,21 +311,48 @@ class TrajectoryNLP:
             obj += self.fuel_weight * float(X[3, -1]) ** 2
         return obj
 
-    def glide(self, x7, params, turn_rate_deg_s: float = 0.0, calm: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """(glide parameters q, glide node states (3, Ng+1)) from the t7 state, at a constant turn rate."""
+    def glide(self, x7, params, turn_rate_deg_s: float = 0.0, calm: bool = False) -> Glide:
+        """The glide from the t7 state to the sea, at a constant turn rate (the model's descent)."""
+        model, t7 = self.model, self.time_grid.t7_s
         weather = (self.weather.without_wind() if calm else self.weather).with_policy("clamp")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            fd = self.model.flight_data(self.time_grid.t7_s, list(x7), list(params), weather)
-        mass = aircraft.ZERO_FUEL_MASS_KG + 1000.0 * max(float(x7[3]), 0.0)
-        q = np.array([float(fd["heading_deg"]), turn_rate_deg_s, mass, self.time_grid.t7_s])
+            fd = model.flight_data(t7, list(x7), list(params), weather)
+        h7 = float(fl_to_m(params[3]))
+        duration = model.glide_duration_s
+        sink = h7 / duration if duration > 0 else 0.0
+        q = np.array([float(fd["heading_deg"]), turn_rate_deg_s, model.aircraft.mass_kg(max(float(x7[3]), 0.0)), t7,
+                      sink])  # fmt: skip
         G = self._calm_functions()["G"] if calm else self.G
-        g = np.array([x7[0], x7[1], fl_to_m(params[3])], dtype=float)
-        out = [g]
-        for t0, h in zip(self.time_grid.glide_nodes_s[:-1], self.time_grid.glide_step_s, strict=True):
-            g = np.array(G(g, q, t0, h)).ravel()
-            out.append(g)
-        return q, np.array(out).T
+        nsub, step = self.glide_substeps, self.opt.glide_interval_s
+
+        def advance(g, t, dt):
+            return np.array(G(g, q, t, dt / nsub)).ravel()
+
+        g, t = np.array([x7[0], x7[1], h7, 0.0], dtype=float), t7
+        times, states = [t], [g]
+        if model.glide_descent == "paper":  # the sink rate brings it to the sea at t7 + duration exactly
+            n = max(1, math.ceil(duration / step - 1e-9)) if duration > 0 else 0
+            for _ in range(n):
+                dt = min(step, t7 + duration - t)
+                g, t = advance(g, t, dt), t + dt
+                times.append(t), states.append(g)
+            states[-1] = states[-1].copy()
+            states[-1][2] = 0.0  # the rounding of the last step: the descent ends at the surface
+            return Glide(q, np.array(times), np.array(states).T)
+        while g[2] > 0.0:
+            if t - t7 > self.opt.glide_max_s:
+                raise SolveError(f"the best-glide descent from FL{float(params[3]):g} has not reached the sea "
+                                 f"{self.opt.glide_max_s / 3600:g} h after t7")  # fmt: skip
+            g_next = advance(g, t, step)
+            if g_next[2] > 0.0:
+                g, t = g_next, t + step
+            else:  # the last, partial interval: where the descent reaches h = 0
+                dt = brentq(lambda d, g0=g, t0=t: advance(g0, t0, d)[2], 0.0, step, xtol=1e-3)
+                g, t = advance(g, t, dt), t + dt
+                g[2] = 0.0
+            times.append(t), states.append(g)
+        return Glide(q, np.array(times), np.array(states).T)
 
     # --------------------------------------------------------------------------------- solving
     def solve(self, start: dict) -> NlpResult:
@@ -351,11 +403,11 @@ class TrajectoryNLP:
         )
 
 
-def _rk4_function(name, rates, nx: int, weather, nsub: int, names, options) -> ca.Function:
+def _rk4_function(name, rates, nx: int, nq: int, weather, nsub: int, names, options) -> ca.Function:
     """An SX function (state, parameters, t0, h) -> state after ``nsub`` RK4 steps of ``rates``."""
-    x, q = ca.SX.sym(names[0], nx), ca.SX.sym(names[1], 4)
+    x, q = ca.SX.sym(names[0], nx), ca.SX.sym(names[1], nq)
     t0, h = ca.SX.sym("t0"), ca.SX.sym("h")
-    ql = [q[i] for i in range(4)]
+    ql = [q[i] for i in range(nq)]
     xn = rk4(lambda t, xs: rates(t, xs, ql, weather), t0, [x[i] for i in range(nx)], h, nsub)
     return ca.Function(name, [x, q, t0, h], [ca.vertcat(*xn)], [names[0], names[1], "t0", "h"], [names[2]], options)
 
