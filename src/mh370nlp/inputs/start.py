@@ -9,20 +9,31 @@ from .model import PARAMETERS, range_text, within
 from .problem import PARAMS, Problem
 
 
-def parse_start(text: str | dict | None, problem: Problem, *, option: str = "--start") -> dict[str, float]:
+def parse_start(
+    text: str | dict | None,
+    problem: Problem,
+    *,
+    option: str = "--start",
+    within_bounds: bool = True,
+    require_all: bool = False,
+) -> dict[str, float]:
     """A start like ``ttt=10,tk=189,fl=400,mach=0.87`` (short or full names) merged over the defaults.
 
     Every value must be a finite number inside its parameter's bounds (a parameter held fixed: inside its
-    [lower, upper] when that is a range, else inside the physical range of the key).  A fault raises
-    :class:`Mh370Error` ``"<option>: <name>=<value>: <fault>"``."""
+    [lower, upper] when that is a range), and always inside the physical range of the key; ``within_bounds=False``
+    checks the physical range only (a forward evaluation may leave the NLP's box).  ``require_all`` asks for all
+    four parameters.  A fault raises :class:`Mh370Error` ``"<option>: <name>=<value>: <fault>"``."""
     start = problem.default_start()
     if text is None:
+        if require_all:
+            raise Mh370Error(f"{option}: give ttt, tk, {problem.speed_key} and fl")
         return start
     items = text.items() if isinstance(text, dict) else (kv.split("=", 1) for kv in text.split(",") if kv.strip())
     aliases = {
         "ttt": "ttt_min", "ttt_min": "ttt_min", "tk": "tk_deg", "tk_deg": "tk_deg", "fl": "fl",
         problem.speed_key: "speed", "speed": "speed", ("mach" if problem.speed_mode == "mach" else "tas"): "speed",
     }  # fmt: skip
+    given: set[str] = set()
     for kv in items:
         if isinstance(kv, list | tuple) and len(kv) == 2:
             k, v = kv
@@ -38,10 +49,13 @@ def parse_start(text: str | dict | None, problem: Problem, *, option: str = "--s
         if not math.isfinite(value):
             raise Mh370Error(f"{option}: {k}={v}: expected a finite number")
         start[aliases[k]] = value
+        given.add(aliases[k])
+    if require_all and (missing := [problem.param_key(k) for k in PARAMS if k not in given]):
+        raise Mh370Error(f"{option}: missing {', '.join(missing)} (give ttt, tk, {problem.speed_key} and fl)")
     for k in PARAMS:
         b, key = problem.bounds[k], problem.param_key(k)
         limits = PARAMETERS[key][2]
-        if (b.free or b.lower < b.upper) and not b.lower <= start[k] <= b.upper:
+        if within_bounds and (b.free or b.lower < b.upper) and not b.lower <= start[k] <= b.upper:
             raise Mh370Error(f"{option}: {key}={start[k]:g} outside its bounds [{b.lower:g}, {b.upper:g}]")
         if not within(start[k], limits):
             raise Mh370Error(f"{option}: {key}={start[k]:g} outside the range of {key} {range_text(limits)}")

@@ -165,8 +165,19 @@ class TrajectoryNLP:
         self.G = self.glide_function(self._sym_weather)
         self._calm: dict[str, ca.Function] = {}
         self._sim = self.F.mapaccum("simulate", grid.n_intervals)
-        self._build_nlp()
+        n = grid.n_intervals
+        ps, Xs, bs = ca.MX.sym("p", NP), ca.MX.sym("X", NX, n + 1), ca.MX.sym("bfo_bias_hz")
+        r = self._residual_expr([ps[i] for i in range(NP)], Xs, bs)
+        self.residual_function = ca.Function("residuals", [ps, Xs, bs], [r], ["p", "X", "bfo_bias_hz"], ["r"])
+        self.solver = None  # the IPOPT instance, built on the first solve (a forward evaluation needs none)
         self.build_time_s = time.perf_counter() - t_build
+
+    def build(self) -> None:
+        """Build the NLP and its IPOPT instance (once; :meth:`solve` calls it)."""
+        if self.solver is None:
+            t = time.perf_counter()
+            self._build_nlp()
+            self.build_time_s += time.perf_counter() - t
 
     # ----------------------------------------------------------------------------- functions
     def interval_function(self, weather, name: str = "interval") -> ca.Function:
@@ -218,9 +229,6 @@ class TrajectoryNLP:
         if self.fuel_mode == "hard":
             g.append(fuel7)
         r = self._residual_expr(pl, X, bias)
-        ps, Xs, bs = ca.MX.sym("p", NP), ca.MX.sym("X", NX, n + 1), ca.MX.sym("bfo_bias_hz")
-        self.residual_function = ca.Function("residuals", [ps, Xs, bs], [self._residual_expr([ps[i] for i in range(NP)],
-                                             Xs, bs)], ["p", "X", "bfo_bias_hz"], ["r"])  # fmt: skip
         obj = ca.sumsqr(r)
         if self.fuel_mode == "soft":
             obj = obj + self.fuel_weight * fuel7**2
@@ -357,6 +365,7 @@ class TrajectoryNLP:
     # --------------------------------------------------------------------------------- solving
     def solve(self, start: dict) -> NlpResult:
         """Solve from ``start`` (keys ttt_min, tk_deg, speed, fl).  Parameters with equal bounds stay fixed."""
+        self.build()
         p0 = np.array([float(start[k]) for k in PARAM_NAMES])
         lb, ub = np.full(self._nw, -np.inf), np.full(self._nw, np.inf)
         for i, k in enumerate(PARAM_NAMES):
