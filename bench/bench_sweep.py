@@ -21,7 +21,7 @@ import numpy as np
 from mh370nlp.inputs.problem import Axis, load_problem
 from mh370nlp.search.grid import grid_search
 from mh370nlp.search.sweep import run_sweep
-from mh370nlp.weather.grid import open_weather
+from mh370nlp.weather import open_weather
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -31,7 +31,7 @@ def weather_nc() -> Path:
 @pytest.fixture(scope="session")
 def grid(weather_nc):
     """The shipped GDAS1 grid, opened once for the session (policy: raise)."""
-    from mh370nlp.weather.grid import open_weather
+    from mh370nlp.weather import open_weather
 
     return open_weather(weather_nc)
 

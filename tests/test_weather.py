@@ -19,7 +19,7 @@ import xarray as xr
 from mh370nlp.core.errors import DataFileError, WeatherDomainError
 from mh370nlp.core.timebase import datetime64_to_seconds
 from mh370nlp.models.atmosphere import isa_pressure_hpa_from_fl
-from mh370nlp.weather.grid import WeatherDomainWarning, WeatherGrid, open_weather
+from mh370nlp.weather import WeatherDomainWarning, WeatherGrid, open_weather
 
 from .conftest import WEATHER_NC as GDAS
 

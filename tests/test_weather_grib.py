@@ -14,7 +14,7 @@ import pytest
 import xarray as xr
 
 from mh370nlp.core.errors import DataFileError
-from mh370nlp.weather.grid import WeatherGrid, open_weather
+from mh370nlp.weather import WeatherGrid, open_weather
 
 from .conftest import WEATHER_NC
 

@@ -18,7 +18,7 @@ from .inputs.handshakes import load_handshakes  # noqa: E402
 from .inputs.problem import load_problem  # noqa: E402
 from .nlp.solver import Solver, solve  # noqa: E402
 from .results.solution import Solution  # noqa: E402
-from .weather.grid import open_weather  # noqa: E402
+from .weather import open_weather  # noqa: E402
 
 __all__ = [
     "Mh370Error",

@@ -32,7 +32,7 @@ def apply_overrides(problem, args):
 def cmd_solve(args) -> int:
     from ..inputs.problem import load_problem, resolve_weather_path
     from ..nlp.solver import Solver, parse_start
-    from ..weather.grid import open_weather
+    from ..weather import open_weather
 
     problem = apply_overrides(load_problem(args.problem), args)
     start = parse_start(args.start, problem)

@@ -38,6 +38,7 @@ exp = _unary(np.exp, ca.exp)
 log = _unary(np.log, ca.log)
 tanh = _unary(np.tanh, ca.tanh)
 fabs = _unary(np.abs, ca.fabs)
+floor = _unary(np.floor, ca.floor)  # derivative 0: cell indices, and the weather kernel's derivative stop
 
 
 def arctan2(y, x):

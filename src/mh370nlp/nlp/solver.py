@@ -26,7 +26,7 @@ from ..models import aircraft, bfo, bto
 from ..models.atmosphere import fl_to_m
 from ..models.dynamics import FlightModel
 from ..results.solution import HandshakeFit, Solution
-from ..weather.grid import WeatherGrid, open_weather
+from ..weather import WeatherGrid, open_weather
 from .transcription import Observation, TrajectoryNLP, TranscriptionOptions
 
 

@@ -68,7 +68,6 @@ class TranscriptionOptions:
     function_options: dict = field(default_factory=dict)
     nlpsol_options: dict = field(default_factory=dict)
     jacobian: str = "blocks"  # "blocks" (per-interval Jacobians) | "ad" (CasADi's AD of the whole map)
-    fast_weather: bool = True  # derivative-cheap symbolic weather lookup (mh370nlp.fastweather), linear grids
 
 
 @dataclass
@@ -87,32 +86,6 @@ class NlpResult:
     glide_x: np.ndarray  # (3, Ng+1)
     start: dict = field(default_factory=dict)
     bfo_bias_hz: float = 150.0
-
-
-class _FastSymbolicWeather:
-    """The weather grid, with symbolic lookups through :func:`mh370nlp.fastweather.fast_casadi_function`
-    (same values, derivatives without interpolant calls); numeric lookups go to the grid unchanged."""
-
-    def __init__(self, grid, fn):
-        self._grid, self._fn = grid, fn
-
-    @classmethod
-    def wrap(cls, grid):
-        if getattr(grid, "method", "linear") != "linear":
-            return grid  # the smooth B-spline has its own derivatives
-        from ..weather.fast import fast_casadi_function
-
-        return cls(grid, fast_casadi_function(grid))
-
-    def uvt(self, t_s, p_hpa, lat_deg, lon_deg):
-        from ..core import ops
-
-        if ops.is_symbolic(t_s, p_hpa, lat_deg, lon_deg):
-            return self._fn(t_s, p_hpa, lat_deg, lon_deg)
-        return self._grid.uvt(t_s, p_hpa, lat_deg, lon_deg)
-
-    def __getattr__(self, name):
-        return getattr(self._grid, name)
 
 
 def rk4(f, t0, x0, h, n: int):
@@ -195,9 +168,8 @@ class TrajectoryNLP:
         self.t_glide = self.t7_s + np.linspace(0.0, glide_duration_s, ng_int + 1)
         self._hg = np.diff(self.t_glide) / self.opt.glide_steps
 
-        sym_weather = _FastSymbolicWeather.wrap(weather) if self.opt.fast_weather else weather
-        self.F = self._interval_function(sym_weather, nsub)
-        self.G = self._glide_function(sym_weather, self.opt.glide_steps)
+        self.F = self._interval_function(weather, nsub)
+        self.G = self._glide_function(weather, self.opt.glide_steps)
         self._F_calm = None
         self.sim = self.F.mapaccum("simulate", self.n_int)
         self._build_nlp()
@@ -225,7 +197,6 @@ class TrajectoryNLP:
         """The interval integrator with the wind switched off (temperature kept); built on first use."""
         if self._F_calm is None:
             calm = self.weather.without_wind()
-            calm = _FastSymbolicWeather.wrap(calm) if self.opt.fast_weather else calm
             self._F_calm = self._interval_function(calm, self.opt.steps_per_interval, "interval_calm")
         return self._F_calm
 

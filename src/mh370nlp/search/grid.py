@@ -18,14 +18,13 @@ was clamped (``left_grid``).  Two evaluations of the same piecewise-multilinear 
 
 ``weather_eval="uvt"``
     :meth:`WeatherGrid.uvt` of the clamping copy, once per RK4 stage for all trajectories of a chunk
-    (scipy's 4-D ``RegularGridInterpolator``: about 0.8 us per point).
+    (the 4-D multilinear kernel, :mod:`mh370nlp.weather.kernel`: about 0.3 us per point).
 ``weather_eval="fast"`` (the default; ``method="linear"`` grids only, smooth grids use ``uvt``)
-    the same interpolant in two separable stages.  A chunk flies at one flight level (one pressure) and each
-    RK4 stage is at one time, so the (t, ln p) part of the multilinear interpolation is done once per stage
-    on the (lat, lon) nodes (a few thousand numbers); each trajectory then needs a bilinear lookup.  A
-    multilinear interpolant is separable, so this is the same function to rounding (the tests compare it
-    with ``uvt``; over the refined grid the results agree to 1e-11 km).  On the refined grid it cuts the
-    weather time per 4 224-trajectory chunk from about 19 s to under 2 s.
+    the same kernel, partially evaluated.  A chunk flies at one flight level (one pressure) and each RK4 stage
+    is at one time, so :meth:`WeatherGrid.at_pressure` fixes ln p once per chunk and ``.fix("time", t)`` the
+    time once per stage (a table of a few thousand numbers); each trajectory then needs a bilinear lookup
+    by the same kernel code.  A multilinear interpolant is separable, so this is the same function to
+    rounding (the tests compare it with ``uvt``).
 
 Fuel error of a grid point: (fuel at t7) / (burn rate at t7), the linear extrapolation from the t7 state;
 the :class:`~mh370nlp.solution.Solution` of a consistent point (:meth:`GridResult.solutions`) computes it
@@ -35,7 +34,6 @@ exactly.
 from __future__ import annotations
 
 import json
-import math
 import multiprocessing
 import time
 import warnings
@@ -53,7 +51,7 @@ from ..inputs.problem import PARAMS, Problem
 from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl
 from ..models.bto import arc_distance_m
 from ..nlp.transcription import NlpResult, rk4
-from ..weather.grid import WeatherGrid
+from ..weather import WeatherGrid
 
 AXIS_NAMES = PARAMS  # ("ttt_min", "tk_deg", "speed", "fl"): the axis order of the 4-D grid and its flat index
 WEATHER_EVALS = ("fast", "uvt")
@@ -63,40 +61,6 @@ _PER_POINT = _ARRAYS[4:]  # what the evaluator returns per trajectory
 
 
 # ----------------------------------------------------------------------------------------- weather
-class _Axis:
-    """Cell lookup on an ascending axis: arithmetic when the spacing is uniform (the usual lat/lon grid),
-    else a binary search.  Points are clamped to the axis first (the NLP graph's clamp)."""
-
-    def __init__(self, x: np.ndarray):
-        self.x = np.asarray(x, dtype=float)
-        self.lo, self.hi = float(self.x[0]), float(self.x[-1])
-        self.n = self.x.size
-        self.step = (self.hi - self.lo) / (self.n - 1)
-        self.uniform = bool(np.allclose(np.diff(self.x), self.step, rtol=1e-12, atol=0.0))
-        # the tolerance of WeatherGrid._apply_policy: rounding-level excursions are not "outside"
-        self.tol = 1e-9 * max(1.0, abs(self.lo), abs(self.hi))
-
-    def cells(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(cell index, local coordinate in [0, 1]) of each point."""
-        xc = np.minimum(np.maximum(x, self.lo), self.hi)
-        if self.uniform:
-            s = (xc - self.lo) / self.step
-            k = np.minimum(s.astype(np.intp), self.n - 2)
-            return k, s - k
-        k = np.minimum(np.maximum(np.searchsorted(self.x, xc) - 1, 0), self.n - 2)
-        x0 = self.x.take(k)
-        return k, (xc - x0) / (self.x.take(k + 1) - x0)
-
-    def outside(self, x):
-        return (x < self.lo - self.tol) | (x > self.hi + self.tol)
-
-
-def _cell(axis: np.ndarray, x: float) -> tuple[int, float]:
-    """Cell index and local coordinate of a scalar in an ascending axis (as RegularGridInterpolator)."""
-    k = int(np.clip(np.searchsorted(axis, x) - 1, 0, axis.size - 2))
-    return k, (x - axis[k]) / (axis[k + 1] - axis[k])
-
-
 class _ChunkWeather:
     """The weather as :class:`FlightModel` sees it while one chunk (one flight level) is integrated.
 
@@ -104,56 +68,26 @@ class _ChunkWeather:
     the warning), ORs each trajectory's out-of-box flag into ``left`` and times itself (``seconds``)."""
 
     def __init__(self, weather: WeatherGrid, n: int, p_hpa: float, mode: str):
+        self.weather = weather
         self.clamp = weather.with_policy("clamp")
         self.n = n
         self.left = np.zeros(n, dtype=bool)
         self.seconds = 0.0
         self.calls = 0
-        self.axes = [_Axis(a) for a in (weather.times_s, weather.pressures_hpa, weather.lats_deg, weather.lons_deg)]
         self.p_hpa = float(p_hpa)
         self.fast = mode == "fast" and weather.method == "linear"
         if self.fast:
-            self._prepare(weather)
+            self._at_p = weather.at_pressure(self.p_hpa)  # (time, lat, lon), or (lat, lon) for one analysis
+            self._t_key: float | None = None
+            self._at_t = self._at_p
 
-    # -- the separable multilinear interpolant
-    def _prepare(self, w: WeatherGrid) -> None:
-        values = np.stack([w.u_ms, w.v_ms, w.t_k])  # (3, time, pressure, lat, lon)
-        x = math.log(min(max(self.p_hpa, w.pressures_hpa[0]), w.pressures_hpa[-1]))
-        k, a = _cell(np.log(w.pressures_hpa), x)
-        fp = values[:, :, k] * (1.0 - a) + values[:, :, k + 1] * a  # linear in ln p, once per chunk
-        self._field_p = np.ascontiguousarray(fp.reshape(3, w.times_s.size, -1))  # (3, time, lat * lon)
-        self._times = w.times_s
-        self._nlon = w.lons_deg.size
-        self._p_out = bool(self.axes[1].outside(self.p_hpa))
-        self._t_key: float | None = None
-        self._field_t: list[np.ndarray] = []
-
-    def _field_at(self, t_s: float) -> list[np.ndarray]:
-        """u, v, T on the (lat, lon) nodes (flat) at time ``t_s`` and the chunk's pressure.  The last one is
-        kept: RK4's two midpoint stages share their time."""
-        if t_s != self._t_key:
-            f = self._field_p
-            if self._times.size == 1:
-                ft = f[:, 0]
-            else:
-                k, a = _cell(self._times, min(max(t_s, self._times[0]), self._times[-1]))
-                ft = f[:, k] * (1.0 - a) + f[:, k + 1] * a
-            self._field_t = [np.ascontiguousarray(q) for q in ft]
+    def _field_at(self, t_s: float):
+        """The (lat, lon) kernel at time ``t_s`` and the chunk's pressure.  The last one is kept: RK4's two
+        midpoint stages share their time."""
+        if t_s != self._t_key and "time" in self._at_p.names:
+            self._at_t = self._at_p.fix("time", t_s)
             self._t_key = t_s
-        return self._field_t
-
-    def _bilinear(self, t_s: float, lat: np.ndarray, lon: np.ndarray) -> list[np.ndarray]:
-        i, a = self.axes[2].cells(lat)
-        j, b = self.axes[3].cells(lon)
-        k00 = i * self._nlon + j
-        k01, k10 = k00 + 1, k00 + self._nlon
-        k11 = k10 + 1
-        out = []
-        for q in self._field_at(t_s):
-            f00, f01, f10, f11 = q.take(k00), q.take(k01), q.take(k10), q.take(k11)  # 1-D take: fast gathers
-            lo = f00 + b * (f01 - f00)
-            out.append(lo + a * ((f10 + b * (f11 - f10)) - lo))
-        return out
+        return self._at_t
 
     # -- the interface FlightModel uses
     def uvt(self, t_s, p_hpa, lat_deg, lon_deg):
@@ -167,10 +101,8 @@ class _ChunkWeather:
             and lat.shape == lon.shape == (self.n,)
         ):
             t = float(t_s)
-            if self._p_out or self.axes[0].outside(t):
-                self.left[:] = True
-            self.left |= self.axes[2].outside(lat) | self.axes[3].outside(lon)
-            u, v, tk = self._bilinear(t, lat, lon)
+            self.flag(t, self.p_hpa, lat, lon)
+            u, v, tk = self._field_at(t)(lat, lon)
         else:
             self.flag(t_s, p_hpa, lat, lon)
             with warnings.catch_warnings():
@@ -182,10 +114,7 @@ class _ChunkWeather:
 
     def flag(self, *coords) -> None:
         """OR the out-of-box test of points (t, p, lat, lon; broadcast to the chunk) into ``left``."""
-        bad = np.zeros((), dtype=bool)
-        for x, ax in zip(coords, self.axes, strict=True):
-            bad = bad | ax.outside(np.asarray(x, dtype=float))
-        self.left |= np.broadcast_to(bad, self.left.shape)
+        self.left |= self.weather.outside(*coords)  # broadcast to the chunk
 
 
 # --------------------------------------------------------------------------------------- evaluator
@@ -636,7 +565,7 @@ def _open_weather(problem: Problem, weather) -> WeatherGrid:
     if isinstance(weather, WeatherGrid):
         return weather
     from ..inputs.problem import resolve_weather_path
-    from ..weather.grid import open_weather
+    from ..weather import open_weather
 
     path = resolve_weather_path(problem, None if weather is None else str(weather))
     return open_weather(path, method=problem.weather_method, out_of_domain=problem.weather_out_of_domain)

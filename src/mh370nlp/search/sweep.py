@@ -184,7 +184,7 @@ def _problem_for(task: dict) -> Problem:
 
 def _solver_for(task: dict, problem: Problem, fl: float):
     from ..nlp.solver import Solver
-    from ..weather.grid import open_weather
+    from ..weather import open_weather
 
     tid = threading.get_ident()
     wkey = (tid, task["weather_path"], problem.weather_method, problem.weather_out_of_domain)
@@ -899,7 +899,7 @@ def _weather_info(grid, path: str) -> dict[str, Any]:
 
 
 def _open_weather(problem: Problem, weather: str | None):
-    from ..weather.grid import open_weather
+    from ..weather import open_weather
 
     wpath = str(Path(resolve_weather_path(problem, weather)).resolve())
     grid = open_weather(wpath, method=problem.weather_method, out_of_domain=problem.weather_out_of_domain)
