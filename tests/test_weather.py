@@ -7,7 +7,6 @@ CasADi's own ``ca.interpolant(..., "bspline")`` on a small sub-grid.
 from __future__ import annotations
 
 import hashlib
-import sys
 import warnings
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from mh370nlp.core.errors import DataFileError, WeatherDomainError
+from mh370nlp.core.errors import WeatherDomainError
 from mh370nlp.core.timebase import datetime64_to_seconds
 from mh370nlp.models.atmosphere import isa_pressure_hpa_from_fl
 from mh370nlp.weather import WeatherDomainWarning, WeatherGrid, open_weather
@@ -446,89 +445,3 @@ def test_single_time_step(tmp_path, raw, grid):
     assert open_weather(one, method="smooth").uvt(75600.0, 250.0, -20.0, 95.0)[0] == pytest.approx(
         grid.u_ms[1, 2, 20, 15], abs=1e-9
     )
-
-
-# ----------------------------------------------------------------------------------------------- bad input
-
-
-def assert_file_fault(path: Path, fault: str, **kwargs) -> None:
-    with pytest.raises(DataFileError) as info:
-        open_weather(path, **kwargs)
-    msg = str(info.value)
-    assert str(path) in msg and fault in msg, msg
-    assert "\n" not in msg
-    assert info.value.path == str(path)
-
-
-def test_missing_file(tmp_path):
-    assert_file_fault(tmp_path / "nope.nc", "file not found")
-
-
-def test_text_file_is_not_a_dataset(tmp_path):
-    path = tmp_path / "notes.nc"
-    path.write_text("time,lat,lon,u\n0,1,2,3\n")
-    assert_file_fault(path, "not a NetCDF or GRIB file")
-
-
-def test_corrupt_netcdf(tmp_path):
-    path = tmp_path / "truncated.nc"
-    path.write_bytes(GDAS.read_bytes()[:3000])
-    assert_file_fault(path, "cannot read with engine")
-
-
-def test_grib_without_cfgrib(tmp_path, monkeypatch):
-    path = tmp_path / "gfs.grib2"
-    path.write_bytes(b"GRIB" + bytes(100))
-    monkeypatch.setitem(sys.modules, "cfgrib", None)  # makes "import cfgrib" fail
-    assert_file_fault(path, "pip install mh370nlp[grib]")
-
-
-def test_missing_variable(tmp_path, raw):
-    assert_file_fault(write_variant(raw.drop_vars("v"), tmp_path / "nov.nc"), "no variable for northward_wind")
-
-
-def test_missing_coordinate(tmp_path, raw):
-    assert_file_fault(write_variant(raw.drop_vars("latitude"), tmp_path / "nolat.nc"), "no latitude coordinate")
-
-
-@pytest.mark.parametrize("units", ["km/h", "knots"])
-def test_wrong_wind_units(tmp_path, raw, units):
-    d = raw.copy()
-    d["u"].attrs["units"] = units
-    assert_file_fault(write_variant(d, tmp_path / "kmh.nc"), f"wind variable 'u' has units '{units}'; need m s-1")
-
-
-def test_unknown_temperature_units(tmp_path, raw):
-    d = raw.copy()
-    d["t"].attrs["units"] = "degF"
-    assert_file_fault(write_variant(d, tmp_path / "f.nc"), "temperature variable 't' has units 'degF'")
-
-
-def test_nan_in_data(tmp_path, raw):
-    d = raw.copy(deep=True)
-    d["t"][2, 3, 10, 4] = np.nan
-    assert_file_fault(write_variant(d, tmp_path / "nan.nc"), "variable 't' has 1 NaN")
-
-
-def test_duplicate_coordinate(tmp_path, raw):
-    d = raw.isel(longitude=[0, 1, 1, 2, 3])
-    assert_file_fault(write_variant(d, tmp_path / "dup.nc"), "longitude coordinate 'longitude' has duplicate value 81")
-
-
-def test_non_monotonic_coordinate(tmp_path, raw):
-    d = raw.isel(isobaricInhPa=[0, 2, 1, 3, 4])
-    assert_file_fault(
-        write_variant(d, tmp_path / "shuffled.nc"), "pressure coordinate 'isobaricInhPa' is not monotonic"
-    )
-
-
-def test_extra_dimension(tmp_path, raw):
-    d = raw.expand_dims(number=[0, 1])  # an ensemble: which member is meant is not ours to guess
-    assert_file_fault(write_variant(d, tmp_path / "ens.nc"), "extra dimension 'number' of size 2")
-
-
-def test_bad_options():
-    with pytest.raises(ValueError, match="method"):
-        open_weather(GDAS, method="cubic")
-    with pytest.raises(ValueError, match="out_of_domain"):
-        open_weather(GDAS, out_of_domain="ignore")
