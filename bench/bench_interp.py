@@ -1,7 +1,9 @@
-"""Benchmark: the baseline weather interpolant against :func:`mh370nlp.weather.fast.fast_casadi_function`.
+"""Benchmark: CasADi's linear interpolant against the weather kernel (:mod:`mh370nlp.weather.kernel`).
 
-Run:  /work/venv/bin/python bench/bench_interp.py [--quick]
+Run:  .venv/bin/python bench/bench_interp.py [--quick]
 
+The baseline is ``ca.interpolant(..., "linear")`` on (t, ln p, lat, lon) with clamped inputs (what
+``WeatherGrid.casadi_function()`` was before the kernel); "kernel" is ``WeatherGrid.casadi_function()``.
 Prints, for both functions in the same run, the cost per weather lookup of
 
   A. a plain SX function of 80 lookups (the profiling snippet of the NLP): value, its Jacobian by
@@ -11,7 +13,13 @@ Prints, for both functions in the same run, the cost per weather lookup of
      ``.jacobian()`` (what IPOPT's constraint Jacobian calls, through ``map``), and the Jacobian of the
      interval function mapped over 110 shooting intervals inside an MX graph;
 
-with the ratio baseline / fast, and the largest difference of values and Jacobians between the two.
+with the ratio baseline / kernel, and the largest difference of values and Jacobians between the two; and
+the NumPy side, per point, for a chunk of 4 224 points (the grid search's chunk):
+
+  C. scipy's ``RegularGridInterpolator`` (the numeric path before the kernel) against ``WeatherGrid.uvt``;
+     and the grid search's lookup -- ``at_pressure`` once, ``.fix("time", t)`` per RK4 stage, then the
+     (lat, lon) kernel -- against the 4-D kernel at the same points.
+
 Times are the best of several repeats of a loop; the Python call overhead (measured on an identity
 function) is subtracted before dividing by the number of lookups.
 """
@@ -25,15 +33,16 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from scipy.interpolate import RegularGridInterpolator
 
 from mh370nlp.models.dynamics import FlightModel
-from mh370nlp.weather.fast import fast_casadi_function
-from mh370nlp.weather.grid import open_weather
+from mh370nlp.weather import WeatherGrid, open_weather
 
 ROOT = Path(__file__).resolve().parents[1]
 GDAS = ROOT / "data" / "weather" / "gdas1_20140307T18_20140308T03.nc"
 
 N_LOOKUP = 80  # lookups in scenario A, and in one interval (20 RK4 steps x 4 stages)
+N_CHUNK = 4224  # trajectories in one grid-search chunk (the refined box at one FL)
 
 
 def best_time(fn, args, repeats: int, target_s: float) -> float:
@@ -59,6 +68,59 @@ class _Lookup:
     def uvt(self, t_s, p_hpa, lat_deg, lon_deg):
         u, v, t = self.fn(t_s, p_hpa, lat_deg, lon_deg)
         return u, v, t
+
+
+def interpolant_function(grid: WeatherGrid) -> ca.Function:
+    """The baseline: one ``ca.interpolant(..., "linear")`` call, inputs clamped to the grid box."""
+    axes = [grid.times_s, np.log(grid.pressures_hpa), grid.lats_deg, grid.lons_deg]
+    values = np.stack([grid.u_ms, grid.v_ms, grid.t_k])
+    # CasADi wants the values flattened with the output index fastest, then axis 0, 1, ... ('F' order).
+    lookup = ca.interpolant("weather_table", "linear", [list(a) for a in axes], values.ravel(order="F"))
+    sym = [ca.SX.sym(n) for n in ("t_s", "p_hpa", "lat_deg", "lon_deg")]
+    box = (grid.times_s, grid.pressures_hpa, grid.lats_deg, grid.lons_deg)
+    t, p, lat, lon = (ca.fmin(ca.fmax(x, g[0]), g[-1]) for x, g in zip(sym, box, strict=True))
+    out = lookup(ca.vertcat(t, ca.log(p), lat, lon))
+    return ca.Function("weather", sym, [out[0], out[1], out[2]])
+
+
+def scenario_c(grid: WeatherGrid, repeats: int, target: float) -> None:
+    """NumPy lookups per point: scipy against the kernel, and the grid search's partial evaluation."""
+    rng = np.random.default_rng(2)
+    t0, p = 80000.0, 196.0  # FL 390
+    lat, lon = rng.uniform(-35.0, 5.0, N_CHUNK), rng.uniform(85.0, 100.0, N_CHUNK)
+    times = t0 + 5.0 * np.arange(100_000)  # a new time for every call of the partial evaluation
+    rgi = RegularGridInterpolator(
+        (grid.times_s, np.log(grid.pressures_hpa), grid.lats_deg, grid.lons_deg),
+        np.stack([grid.u_ms, grid.v_ms, grid.t_k], axis=-1),
+    )
+    kernel = grid.kernel()
+    full = np.stack([np.full(N_CHUNK, t0), np.full(N_CHUNK, np.log(p)), lat, lon])
+    at_p = grid.at_pressure(p)
+    step = iter(times)
+
+    def partial_new_time():  # RK4: two of a step's four stages are at a new time
+        return at_p.fix("time", next(step))(lat, lon)
+
+    at_t = at_p.fix("time", t0)
+    cases = {
+        "C scipy RGI (4-D)": (lambda: rgi(full.T), None),
+        "C WeatherGrid.uvt (4-D kernel)": (lambda: grid.uvt(t0, p, lat, lon), None),
+        "C 4-D kernel, no policy": (lambda: kernel(*full), None),
+        "C partial: fix(t) + 2-D kernel": (partial_new_time, None),
+        "C partial: 2-D kernel only": (lambda: at_t(lat, lon), None),
+    }
+    ref = np.vstack(kernel(*full))
+    at_t0 = np.vstack(at_t(lat, lon))
+    print(f"\n{'per point, chunk of ' + str(N_CHUNK) + ' [us]':34s} {'time':>10s} {'max |diff| vs 4-D kernel':>26s}")
+    for label, (fn, _) in cases.items():
+        seconds = best_time(fn, [], repeats, target)
+        if "RGI" in label:
+            diff = np.max(np.abs(rgi(full.T).T - ref))
+        elif "partial" in label:
+            diff = np.max(np.abs(at_t0 - ref))
+        else:
+            diff = np.max(np.abs(np.vstack(fn()) - ref))
+        print(f"{label:34s} {seconds / N_CHUNK * 1e6:10.4f} {diff:26.2e}")
 
 
 def scenario_a(fn: ca.Function) -> dict[str, ca.Function]:
@@ -101,13 +163,13 @@ def main() -> int:
 
     grid = open_weather(GDAS)
     t = time.perf_counter()
-    base = grid.casadi_function()
+    base = interpolant_function(grid)
     t_base = time.perf_counter() - t
     t = time.perf_counter()
-    fast = fast_casadi_function(grid)
+    fast = grid.casadi_function()
     t_fast = time.perf_counter() - t
     print(f"grid: {grid}")
-    print(f"build: baseline {t_base * 1e3:.0f} ms, fast {t_fast * 1e3:.0f} ms ({fast.n_instructions()} SX instr.)")
+    print(f"build: baseline {t_base * 1e3:.0f} ms, kernel {t_fast * 1e3:.0f} ms ({fast.n_instructions()} SX instr.)")
     print(f"casadi {ca.__version__}, python {sys.version.split()[0]}")
 
     xs = ca.SX.sym("x")
@@ -125,7 +187,7 @@ def main() -> int:
     Xm = np.array([[-5.0], [93.0], [190.0], [20.0]]) + rng.normal(0.0, [[1.0], [1.0], [5.0], [0.5]], (4, args.n_map))
     Pm = [10.0, 190.0, 0.8, 350.0]
 
-    print(f"{'per lookup [us]':34s} {'baseline':>10s} {'fast':>10s} {'ratio':>8s} {'max |diff|':>11s}")
+    print(f"{'per lookup [us]':34s} {'baseline':>10s} {'kernel':>10s} {'ratio':>8s} {'max |diff|':>11s}")
     for label, fns, argv, n_lookups in (
         ("A value", fa, [xa], N_LOOKUP),
         ("A jacobian (fwd)", fa, [xa], N_LOOKUP),
@@ -147,6 +209,7 @@ def main() -> int:
         diff = float(np.max(np.abs(res["baseline"] - res["fast"])))
         ratio = times["baseline"] / times["fast"]
         print(f"{label:34s} {times['baseline'] * 1e6:10.3f} {times['fast'] * 1e6:10.3f} {ratio:7.2f}x {diff:11.2e}")
+    scenario_c(grid, repeats, target)
     return 0
 
 

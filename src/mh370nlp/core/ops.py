@@ -53,6 +53,11 @@ def fmax(a, b):
     return ca.fmax(a, b) if is_symbolic(a, b) else np.maximum(a, b)
 
 
+def clip(x, lo: float, hi: float):
+    """``x`` limited to [lo, hi]; the derivative is zero outside."""
+    return ca.fmin(ca.fmax(x, lo), hi) if is_symbolic(x) else np.clip(x, lo, hi)
+
+
 def where(cond, a, b):
     """Elementwise select.  In CasADi this is ``if_else``: use it only where the branch does not break a
     derivative the solver needs (e.g. picking a table segment whose pieces join smoothly)."""

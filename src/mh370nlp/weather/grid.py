@@ -195,10 +195,23 @@ class WeatherGrid:
     def outside(self, t_s: Any, p_hpa: Any, lat_deg: Any, lon_deg: Any) -> np.ndarray:
         """Boolean mask (the broadcast shape of the numeric points) of those the policy would call outside the
         grid box; neither raises nor warns."""
-        bad = np.zeros((), dtype=bool)
-        for x, grid in zip((t_s, p_hpa, lat_deg, lon_deg), self._axes_values(), strict=True):
-            bad = bad | _beyond(np.asarray(x, dtype=float), grid)  # broadcasts: scalars stay cheap
-        return bad
+        bad = False
+        for x, (lo, hi) in zip((t_s, p_hpa, lat_deg, lon_deg), self._inside_bounds(), strict=True):
+            x = x if isinstance(x, (float, int)) else np.asarray(x, dtype=float)  # scalars stay cheap
+            bad = bad | (x < lo) | (x > hi)
+        return np.asarray(bad)
+
+    def _inside_bounds(self) -> list[tuple[float, float]]:
+        """Per axis, the range of coordinates that count as inside: rounding-level excursions (1e-9 of the axis
+        scale) are not "outside" (the policy clips them quietly)."""
+        if "bounds" not in self._cache:
+            bounds = []
+            for grid in self._axes_values():
+                lo, hi = float(grid[0]), float(grid[-1])
+                tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+                bounds.append((lo - tol, hi + tol))
+            self._cache["bounds"] = bounds
+        return self._cache["bounds"]
 
     def _apply_policy(self, t_s, p_hpa, lat_deg, lon_deg, *, stacklevel: int) -> list[np.ndarray]:
         """Broadcast the points, enforce the policy and return them clipped to the grid box."""
@@ -206,9 +219,9 @@ class WeatherGrid:
         n = pts[0].size
         clipped, outside = [], []
         any_bad = np.zeros(pts[0].shape, dtype=bool)
-        for axis, x, grid in zip(AXES, pts, self._axes_values(), strict=True):
+        for axis, x, grid, (lo_in, hi_in) in zip(AXES, pts, self._axes_values(), self._inside_bounds(), strict=True):
             lo, hi = float(grid[0]), float(grid[-1])
-            bad = _beyond(x, grid)
+            bad = (x < lo_in) | (x > hi_in)
             if np.any(bad):
                 excess = np.maximum(lo - x, x - hi)
                 worst = np.flatnonzero(bad)[np.argmax(excess[bad])]
@@ -296,10 +309,9 @@ class WeatherGrid:
         return self.kernel().fix("ln_pressure", float(np.log(np.clip(p_hpa, *self.pressures_hpa[[0, -1]]))))
 
     def _coordinates(self, t_s, p_hpa, lat_deg, lon_deg) -> list:
-        """The kernel's coordinates of a point: pressure clamped before its logarithm (the kernel clamps the
-        rest), time dropped for a single analysis."""
-        p = ops.fmin(ops.fmax(p_hpa, float(self.pressures_hpa[0])), float(self.pressures_hpa[-1]))
-        coords = [t_s, ops.log(p), lat_deg, lon_deg]
+        """The kernel's coordinates of a point (the kernel clamps them; ln p for p > 0): time dropped for a
+        single analysis."""
+        coords = [t_s, ops.log(p_hpa), lat_deg, lon_deg]
         return coords if self.times_s.size > 1 else coords[1:]
 
     def _build_function(self) -> ca.Function:
@@ -339,14 +351,6 @@ class WeatherGrid:
             res = self.casadi_function()(*(ca.DM(x.reshape(1, -1)) for x in pts))
             return np.vstack([np.asarray(r.full()) for r in res])
         return np.stack(self.kernel()(*self._coordinates(*pts)))
-
-
-def _beyond(x: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Mask of the coordinates ``x`` outside the ascending axis ``grid``.  Rounding-level excursions (1e-9 of
-    the axis scale) are not "outside": the policy clips them quietly."""
-    lo, hi = float(grid[0]), float(grid[-1])
-    tol = 1e-9 * max(1.0, abs(lo), abs(hi))
-    return (x < lo - tol) | (x > hi + tol)
 
 
 def _describe(axis: str, value: float) -> str:

@@ -18,8 +18,9 @@ How a point is evaluated
 1. Clamp each coordinate to its axis (``fmin(fmax(x, lo), hi)``).
 2. Per axis, the cell index ``i`` and the local coordinate ``s`` in [0, 1], ``s = (x - x_i) / (x_{i+1} -
    x_i)``: on an exactly uniform axis ``i = min(floor((x - x_0) / h), n - 2)``; on an uneven one (``ln p``)
-   ``i`` is the count of interior nodes ``<= x`` and the cell's lower node and width are picked by the same
-   comparisons.  ``floor`` and comparisons have derivative 0, so ``ds/dx = 1 / (x_{i+1} - x_i)``.
+   ``i`` is the count of interior nodes ``<= x`` and the cell's lower node and width follow from the same
+   comparisons (as sums of steps, or selected where the sums would not land exactly on the nodes).
+   ``floor`` and comparisons have derivative 0, so ``ds/dx = 1 / (x_{i+1} - x_i)``.
 3. Read the cell's coefficients: the 2**D coefficients per output of the cell's multilinear polynomial
    ``P(s) = sum_a C_a prod_d s_d**a_d`` (``a`` in {0,1}**D).  They are the transform ``(V0, V1) -> (V0, V1 -
    V0)`` of the cell's corner values along every axis.
@@ -152,7 +153,8 @@ class MultilinearKernel:
             flat = flat + self._strides[d] * index[d]
         if symbolic:
             coefs, scales = self._read_symbolic(flat)
-            frozen = [ops.floor(s * _STOP) / _STOP for s in local]  # s with the derivative cut ...
+            frozen = [ops.floor(s * _STOP) * (1.0 / _STOP) for s in local]  # s with the derivative cut ...
+            steps = [s - f for s, f in zip(local, frozen, strict=True)]
         else:
             coefs, scales = self._read_numeric(flat), []
             frozen = local
@@ -161,15 +163,16 @@ class MultilinearKernel:
         for q in range(self.n_out):
             value, grad = _horner(coefs[q * nc : (q + 1) * nc], frozen, symbolic)
             if symbolic:
-                for g, s, f in zip(grad, local, frozen, strict=True):
-                    value = value + g * (s - f)  # ... continued to s to first order: the only derivative terms
+                for g, ds in zip(grad, steps, strict=True):
+                    value = value + g * ds  # ... continued to s to first order: the only derivative terms
                 value = value * scales[q]
             out.append(value)
         return tuple(out)
 
     def _read_numeric(self, flat: np.ndarray) -> list[np.ndarray]:
         idx = flat.astype(np.intp)
-        return [col.take(idx) for col in self._columns]  # 1-D gathers from contiguous columns: fast
+        # 1-D gathers from contiguous columns (fast); the indices are in range, and mode="clip" skips the check.
+        return [col.take(idx, mode="clip") for col in self._columns]
 
     def _read_symbolic(self, flat) -> tuple[list, list[float]]:
         table = self._table_function()
@@ -210,7 +213,8 @@ class MultilinearKernel:
         at[1 + d] = 0  # ... its coefficients without s_d, and
         lo = self._coef[tuple(at)]
         at[1 + d] = 1  # those with s_d
-        coef = lo + float(s) * self._coef[tuple(at)]  # basic indexing: views, one pass over the result
+        coef = self._coef[tuple(at)] * float(s)  # basic indexing: views, and one new array
+        coef += lo
         keep = [k for k in range(self.ndim) if k != d]
         return MultilinearKernel._from_coefficients(
             [self._cells[k] for k in keep], coef, tuple(self.names[k] for k in keep)
@@ -227,23 +231,36 @@ class _AxisCells:
         self.h = float(nodes[1] - nodes[0])
         # Exactly uniform (1-degree, 3-hourly grids): cells by arithmetic; else (ln p) by comparisons.
         self.uniform = bool(np.array_equal(nodes, nodes[0] + self.h * np.arange(self.n)))
+        # Multiplying by 1/h is exact (and in NumPy twice as fast as dividing) when h is a power of 2.
+        self.inv_h = 1.0 / self.h if math.frexp(self.h)[0] == 0.5 else None
         self.widths = np.diff(nodes)
+        # On an uneven axis each comparison passed adds a step to the cell's lower node and width.  When every
+        # partial sum lands exactly on the next node and width (so s is exactly 0 or 1 on the nodes; true when
+        # neighbours lie within a factor 2, as for ln p), those two SX multiply-adds suffice; else select.
+        self.lower_steps, self.width_steps = np.diff(nodes[:-1]), np.diff(self.widths)
+        self.exact_steps = bool(
+            np.array_equal(nodes[:-2] + self.lower_steps, nodes[1:-1])
+            and np.array_equal(self.widths[:-1] + self.width_steps, self.widths[1:])
+        )
 
     def locate(self, x):
         """(cell index as a float, local coordinate in [0, 1]) of ``x``, clamped to the axis first."""
-        x = ops.fmin(ops.fmax(x, self.lo), self.hi)
+        x = ops.clip(x, self.lo, self.hi)
         if self.uniform:
-            u = (x - self.lo) / self.h
+            u = (x - self.lo) * self.inv_h if self.inv_h is not None else (x - self.lo) / self.h
             i = ops.fmin(ops.floor(u), self.n - 2)  # u >= 0 after the clamp; the last node ends the last cell
             return i, u - i
         # i = the number of interior nodes at or below x; the cell's lower node and width by the same tests.
-        # Selecting (not summing increments) keeps them the exact node values, so s is exactly 0 or 1 on nodes.
         i, lower, width = 0.0, self.lo, float(self.widths[0])
         for k in range(1, self.n - 1):
             above = x >= float(self.nodes[k])
             i = i + above
-            lower = ops.where(above, float(self.nodes[k]), lower)
-            width = ops.where(above, float(self.widths[k]), width)
+            if self.exact_steps:
+                lower = lower + above * float(self.lower_steps[k - 1])
+                width = width + above * float(self.width_steps[k - 1])
+            else:
+                lower = ops.where(above, float(self.nodes[k]), lower)
+                width = ops.where(above, float(self.widths[k]), width)
         return i, (x - lower) / width
 
 
@@ -274,16 +291,26 @@ def _coefficients(values: np.ndarray) -> np.ndarray:
     return coef
 
 
-def _horner(coefs: list, s: list, with_gradient: bool) -> tuple[Any, list]:
-    """Value (and, if asked, gradient over the axes) of ``sum_a coefs[a] prod_d s[d]**bit_d(a)``, where the
-    bit of axis 0 is the most significant bit of ``a``: Horner's rule, the last axis first."""
+def _horner(coefs: list, s: list, symbolic: bool) -> tuple[Any, list]:
+    """Value (and, symbolically, the gradient over the axes) of ``sum_a coefs[a] prod_d s[d]**bit_d(a)``, where
+    the bit of axis 0 is the most significant bit of ``a``: Horner's rule, the last axis first.  In NumPy the
+    coefficient arrays are the kernel's own gathers and are overwritten (no temporaries)."""
     values, grads = list(coefs), [[] for _ in coefs]
     for d in range(len(s) - 1, -1, -1):  # pair the coefficients that differ in the bit of axis d
-        lo, hi = values[0::2], values[1::2]
-        values = [a + s[d] * b for a, b in zip(lo, hi, strict=True)]
-        if with_gradient:
+        lo, hi, sd = values[0::2], values[1::2], s[d]
+        if symbolic:
+            values = [a + sd * b for a, b in zip(lo, hi, strict=True)]
             grads = [
-                [b, *(ga + s[d] * gb for ga, gb in zip(grads[2 * j], grads[2 * j + 1], strict=True))]
+                [b, *(ga + sd * gb for ga, gb in zip(grads[2 * j], grads[2 * j + 1], strict=True))]
                 for j, b in enumerate(hi)
             ]
-    return values[0], (grads[0] if with_gradient else [])
+        else:
+            values = [_add_scaled_into(b, sd, a) for a, b in zip(lo, hi, strict=True)]
+    return values[0], grads[0]
+
+
+def _add_scaled_into(b: np.ndarray, s: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``a + s * b``, computed in ``b``'s memory."""
+    b *= s
+    b += a
+    return b
