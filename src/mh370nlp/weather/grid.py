@@ -294,13 +294,16 @@ class WeatherGrid:
         if self.method != "linear":
             raise ValueError(f"the multilinear kernel needs a grid with method='linear', not {self.method!r}")
         if "kernel" not in self._cache:
-            axes = [self.times_s, np.log(self.pressures_hpa), self.lats_deg, self.lons_deg]
-            values = np.stack([self.u_ms, self.v_ms, self.t_k])
-            names = _KERNEL_AXES
-            if self.times_s.size == 1:  # a single analysis has no time axis to interpolate along
-                axes, values, names = axes[1:], values[:, 0], names[1:]
-            self._cache["kernel"] = MultilinearKernel(axes, values, names)
+            self._cache["kernel"] = MultilinearKernel(*self._interpolation_data())
         return self._cache["kernel"]
+
+    def _interpolation_data(self) -> tuple[list[np.ndarray], np.ndarray, tuple[str, ...]]:
+        """Axes (t, ln p, lat, lon), values (3, *nodes: u, v, T) and axis names of the interpolants."""
+        axes = [self.times_s, np.log(self.pressures_hpa), self.lats_deg, self.lons_deg]
+        values = np.stack([self.u_ms, self.v_ms, self.t_k])
+        if self.times_s.size == 1:  # a single analysis has no time axis to interpolate along
+            return axes[1:], values[:, 0], _KERNEL_AXES[1:]
+        return axes, values, _KERNEL_AXES
 
     def at_pressure(self, p_hpa: float) -> MultilinearKernel:
         """The multilinear interpolant at one pressure (hPa, clamped to the levels; no policy), on the axes
@@ -319,12 +322,7 @@ class WeatherGrid:
         if self.method == "linear":
             out = self.kernel()(*self._coordinates(*sym))
         else:
-            axes = [np.log(self.pressures_hpa), self.lats_deg, self.lons_deg]
-            values = np.stack([self.u_ms, self.v_ms, self.t_k])
-            if self.times_s.size > 1:
-                axes.insert(0, self.times_s)
-            else:
-                values = values[:, 0]
+            axes, values, _ = self._interpolation_data()
             # Clamp every input: the B-spline would extrapolate outside the grid.
             box = self._axes_values()
             clamped = [ca.fmin(ca.fmax(x, float(g[0])), float(g[-1])) for x, g in zip(sym, box, strict=True)]
