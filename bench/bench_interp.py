@@ -20,6 +20,9 @@ the NumPy side, per point, for a chunk of 4 224 points (the grid search's chunk)
      and the grid search's lookup -- ``at_pressure`` once, ``.fix("time", t)`` per RK4 stage, then the
      (lat, lon) kernel -- against the 4-D kernel at the same points.
 
+  D. (``--solve``) the NLP of ``bench_solve.py`` (Gauss-Newton, 20 starts) with its symbolic weather through
+     the baseline interpolant against the kernel: median solve time.
+
 Times are the best of several repeats of a loop; the Python call overhead (measured on an identity
 function) is subtracted before dividing by the number of lookups.
 """
@@ -123,6 +126,48 @@ def scenario_c(grid: WeatherGrid, repeats: int, target: float) -> None:
         print(f"{label:34s} {seconds / N_CHUNK * 1e6:10.4f} {diff:26.2e}")
 
 
+class _InterpolantWeather:
+    """The grid, with symbolic lookups through the baseline interpolant (numeric ones unchanged)."""
+
+    def __init__(self, grid: WeatherGrid):
+        self.grid, self.fn = grid, interpolant_function(grid)
+
+    def uvt(self, t_s, p_hpa, lat_deg, lon_deg):
+        if any(isinstance(a, (ca.SX, ca.MX)) for a in (t_s, p_hpa, lat_deg, lon_deg)):
+            return self.fn(t_s, p_hpa, lat_deg, lon_deg)
+        return self.grid.uvt(t_s, p_hpa, lat_deg, lon_deg)
+
+    def without_wind(self):
+        return _InterpolantWeather(self.grid.without_wind())
+
+    def with_policy(self, out_of_domain: str):
+        return _InterpolantWeather(self.grid.with_policy(out_of_domain))
+
+    def __getattr__(self, name):
+        return getattr(self.grid, name)
+
+
+def scenario_d(grid: WeatherGrid) -> None:
+    """Median Gauss-Newton solve of bench_solve.py's problem, baseline interpolant against the kernel."""
+    import statistics
+    from dataclasses import replace
+
+    from bench_solve import starts
+
+    from mh370nlp.inputs.problem import load_problem
+    from mh370nlp.nlp.solver import Solver
+
+    problem = replace(load_problem(ROOT / "problems" / "pleter2016.toml"), fuel_constraint="off")
+    print(f"\n{'D Gauss-Newton, 20 starts':34s} {'median s':>10s} {'iter':>6s} {'best eps km':>12s}")
+    for label, weather in (("D baseline interpolant", _InterpolantWeather(grid)), ("D kernel", grid)):
+        nlp = Solver(problem, weather, fl_fixed=390.0).nlp
+        runs = [nlp.solve(st) for st in starts(20)]
+        median = statistics.median(r.wall_time_s for r in runs)
+        iters = statistics.median(r.iterations for r in runs)
+        best = min(np.sqrt(max(r.objective, 0.0)) for r in runs)
+        print(f"{label:34s} {median:10.3f} {iters:6.0f} {best:12.6f}")
+
+
 def scenario_a(fn: ca.Function) -> dict[str, ca.Function]:
     x = ca.SX.sym("x", 4)
     outs = [fn(x[0] + k, x[1] + k * 0.01, x[2] + k * 0.01, x[3]) for k in range(N_LOOKUP)]
@@ -157,6 +202,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer loops and repeats")
     ap.add_argument("--n-map", type=int, default=110, help="shooting intervals in the mapped Jacobian")
+    ap.add_argument("--solve", action="store_true", help="also time the NLP solve with either lookup (about 1 min)")
     args = ap.parse_args()
     repeats = 3 if args.quick else 7
     target = 0.03 if args.quick else 0.15  # seconds per timing loop
@@ -210,6 +256,8 @@ def main() -> int:
         ratio = times["baseline"] / times["fast"]
         print(f"{label:34s} {times['baseline'] * 1e6:10.3f} {times['fast'] * 1e6:10.3f} {ratio:7.2f}x {diff:11.2e}")
     scenario_c(grid, repeats, target)
+    if args.solve:
+        scenario_d(grid)
     return 0
 
 

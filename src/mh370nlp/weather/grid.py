@@ -70,7 +70,7 @@ def _frozen(a: Any) -> np.ndarray:
 class WeatherGrid:
     """Winds and temperature on a regular (time, pressure, latitude, longitude) grid, all axes ascending.
 
-    Attributes (read-only): ``path``; ``sha256`` (hex digest of the file bytes); ``times_s`` (s after
+    Attributes (read-only): ``path``; ``sha256`` (hex digest of the bytes parsed); ``times_s`` (s after
     2014-03-07T00Z); ``pressures_hpa`` (hPa); ``lats_deg``, ``lons_deg`` (deg); ``u_ms``, ``v_ms`` (m/s) and
     ``t_k`` (K) of shape (time, pressure, lat, lon); ``method`` ("linear" or "smooth"); ``out_of_domain``
     ("raise" or "clamp"); ``notes`` (conversions applied on reading); ``winds_off`` (see :meth:`without_wind`).
@@ -119,7 +119,7 @@ class WeatherGrid:
     ) -> WeatherGrid:
         """Check and normalise an in-memory :class:`xarray.Dataset` as :func:`open_weather` does a file.
 
-        ``path`` only labels messages; faults raise :class:`~mh370nlp.errors.DataFileError` with it.
+        ``path`` only labels messages; faults raise :class:`~mh370nlp.core.errors.DataFileError` with it.
         """
         path = Path(path)
         return cls(path=path, sha256=sha256, method=method, out_of_domain=out_of_domain, **normalise(ds, path))
