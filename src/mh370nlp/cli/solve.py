@@ -37,7 +37,7 @@ def apply_overrides(problem, args):
 def _solve(args, problem):
     from ..inputs.problem import resolve_weather_path
     from ..nlp.solver import Solver, parse_start
-    from ..weather.grid import open_weather
+    from ..weather import open_weather
 
     start = parse_start(args.start, problem)
     wpath = resolve_weather_path(problem, args.weather)

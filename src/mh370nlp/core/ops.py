@@ -38,6 +38,7 @@ exp = _unary(np.exp, ca.exp)
 log = _unary(np.log, ca.log)
 tanh = _unary(np.tanh, ca.tanh)
 fabs = _unary(np.abs, ca.fabs)
+floor = _unary(np.floor, ca.floor)  # derivative 0: cell indices, and the weather kernel's derivative stop
 
 
 def arctan2(y, x):
@@ -50,6 +51,11 @@ def fmin(a, b):
 
 def fmax(a, b):
     return ca.fmax(a, b) if is_symbolic(a, b) else np.maximum(a, b)
+
+
+def clip(x, lo: float, hi: float):
+    """``x`` limited to [lo, hi]; the derivative is zero outside."""
+    return ca.fmin(ca.fmax(x, lo), hi) if is_symbolic(x) else np.clip(x, lo, hi)
 
 
 def where(cond, a, b):

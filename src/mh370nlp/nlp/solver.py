@@ -17,7 +17,7 @@ from ..inputs.problem import Problem, check_against_weather, resolve_weather_pat
 from ..inputs.start import parse_start
 from ..models.dynamics import FlightModel
 from ..results.solution import Solution
-from ..weather.grid import WeatherGrid, open_weather
+from ..weather import WeatherGrid, open_weather
 from .objective import Observation, Residuals
 from .report import FitContext, build_solution
 from .timegrid import TimeGrid

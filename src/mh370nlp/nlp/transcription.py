@@ -73,7 +73,6 @@ class TranscriptionOptions:
     function_options: dict = field(default_factory=dict)
     nlpsol_options: dict = field(default_factory=dict)
     jacobian: str = "blocks"  # "blocks" (per-interval Jacobians) | "ad" (CasADi's AD of the whole map)
-    fast_weather: bool = True  # derivative-cheap symbolic weather lookup, linear grids
 
 
 @dataclass(frozen=True)
@@ -108,32 +107,6 @@ class NlpResult:
     bfo_bias_hz: float = BFO_BIAS_HZ
 
 
-class _FastSymbolicWeather:
-    """The weather grid, with symbolic lookups through :func:`mh370nlp.fastweather.fast_casadi_function`
-    (same values, derivatives without interpolant calls); numeric lookups go to the grid unchanged."""
-
-    def __init__(self, grid, fn):
-        self._grid, self._fn = grid, fn
-
-    @classmethod
-    def wrap(cls, grid):
-        if getattr(grid, "method", "linear") != "linear":
-            return grid  # the smooth B-spline has its own derivatives
-        from ..weather.fast import fast_casadi_function
-
-        return cls(grid, fast_casadi_function(grid))
-
-    def uvt(self, t_s, p_hpa, lat_deg, lon_deg):
-        from ..core import ops
-
-        if ops.is_symbolic(t_s, p_hpa, lat_deg, lon_deg):
-            return self._fn(t_s, p_hpa, lat_deg, lon_deg)
-        return self._grid.uvt(t_s, p_hpa, lat_deg, lon_deg)
-
-    def __getattr__(self, name):
-        return getattr(self._grid, name)
-
-
 class TrajectoryNLP:
     """The shooting NLP of one problem in one weather field, built once and solved from many starts."""
 
@@ -160,9 +133,8 @@ class TrajectoryNLP:
         self.bounds = dict(bounds)
         if not residuals.observations:
             raise SolveError("no observation after the start time: nothing to fit")
-        self._sym_weather = _FastSymbolicWeather.wrap(weather) if self.opt.fast_weather else weather
-        self.F = self.interval_function(self._sym_weather)
-        self.G = self.glide_function(self._sym_weather)
+        self.F = self.interval_function(self.weather)
+        self.G = self.glide_function(self.weather)
         self._calm: dict[str, ca.Function] = {}
         self._sim = self.F.mapaccum("simulate", grid.n_intervals)
         n = grid.n_intervals
@@ -198,7 +170,6 @@ class TrajectoryNLP:
         """The interval and glide integrators with the wind switched off (temperature kept), built on first use."""
         if not self._calm:
             calm = self.weather.without_wind()
-            calm = _FastSymbolicWeather.wrap(calm) if self.opt.fast_weather else calm
             F = self.interval_function(calm, "interval_calm")
             self._calm = {"F": F, "sim": F.mapaccum("simulate_calm", self.time_grid.n_intervals),
                           "G": self.glide_function(calm, "glide_calm")}  # fmt: skip
@@ -219,7 +190,7 @@ class TrajectoryNLP:
         w = ca.MX.sym("w", self._nw)
         p, X, bias = w[0:NP], ca.reshape(w[NP : NP + nx], NX, n + 1), w[self._nw - 1]
         pl = [p[i] for i in range(NP)]
-        x0 = self.model.start_state(pl, self._sym_weather)
+        x0 = self.model.start_state(pl, self.weather)
 
         Fm = self.F.map(n, self.opt.map_mode, self.opt.map_workers) if self.opt.map_mode != "serial" else self.F.map(n)
         t0s, hs = ca.DM(grid.nodes_s[:-1]).T, ca.DM(grid.step_s).T
@@ -255,7 +226,7 @@ class TrajectoryNLP:
 
     def _residual_expr(self, pl, X, bias):
         states = [[X[i, k] for i in range(NX)] for k in self.time_grid.obs_node]
-        return ca.vertcat(*self.residuals(states, pl, self._sym_weather, bias))
+        return ca.vertcat(*self.residuals(states, pl, self.weather, bias))
 
     def _block_jacobian(self, w, g) -> ca.Function:
         """The constraint Jacobian assembled from per-interval blocks.
