@@ -83,7 +83,7 @@ def write_sweep_folder(folder: Path, sols: list[dict], threshold_km: float = 25.
     import json
 
     from mh370nlp.results.documents import validate
-    from mh370nlp.search import sweep, tables
+    from mh370nlp.search import summary as sweep, tables
 
     summary = {
         "schema_version": sweep.SUMMARY_SCHEMA_VERSION,
@@ -92,6 +92,7 @@ def write_sweep_folder(folder: Path, sols: list[dict], threshold_km: float = 25.
         "software": {"mh370nlp": "test"},
         "problem": {k: sols[0]["problem"][k] for k in ("name", "path", "sha256")},
         "weather": sols[0]["weather"],
+        "inputs": {k: {"path": f"/test/{k}", "sha256": "0" * 64} for k in ("problem", "weather", "handshakes")},
         "method": "nlp",
         "setup": "test",
         "boxes": [],

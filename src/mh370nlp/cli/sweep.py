@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import shlex
+import signal
 import sys
 
 from ..core.errors import Mh370Error, SolveError
 
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130; SIGTERM: 143
 
 
 def _resume_command(args) -> str:
@@ -29,9 +30,40 @@ def _resume_command(args) -> str:
     return " ".join(shlex.quote(p) for p in parts)
 
 
+def _interrupted(exc, args) -> int:
+    c = exc.result.counts
+    how = "interrupted" if exc.signum == signal.SIGINT else f"stopped by {signal.Signals(exc.signum).name}"
+    print(
+        f"mh370nlp: {how}: {c['done']} of {c['starts']} starts done and kept in {exc.result.out_dir}; "
+        f"resume with:\n  {_resume_command(args)}",
+        file=sys.stderr,
+    )
+    return 128 + int(exc.signum)
+
+
+def _report(result, args) -> None:
+    for line in result.warnings():  # on stderr, -q or not: a clamped solution must not pass unseen
+        print(f"mh370nlp: warning: {line}", file=sys.stderr)
+    if args.quiet:
+        return
+    c = result.counts
+    print(
+        f"{result.summary['problem']['name']}: method {result.summary['method']}, "
+        f"{result.ran} run now, {result.skipped} finished before"
+    )
+    print(result.report(top=10))
+    print(f"\nwrote {', '.join(p.name for p in result.paths)} in {result.out_dir}")
+    if c.get("failed"):
+        print(
+            f"{c['failed']} start(s) failed: see {result.out_dir / 'runs.jsonl'} (status, error); a re-run re-runs "
+            "those that timed out or whose worker died, --retry-failed the others"
+        )
+
+
 def cmd_sweep(args) -> int:
     from ..inputs.problem import load_problem
-    from ..search.sweep import SweepInterrupted, run_grid, run_sweep
+    from ..search.gridmethod import run_grid
+    from ..search.multistart import SweepInterrupted, run_sweep
     from .solve import apply_overrides
 
     if args.jobs is not None and args.jobs < 1:
@@ -58,26 +90,8 @@ def cmd_sweep(args) -> int:
                 quiet=args.quiet,
             )
         except SweepInterrupted as exc:
-            c = exc.result.counts
-            print(
-                f"mh370nlp: interrupted: {c['done']} of {c['starts']} starts done and kept in "
-                f"{exc.result.out_dir}; resume with:\n  {_resume_command(args)}",
-                file=sys.stderr,
-            )
-            return EXIT_INTERRUPTED
-    if not args.quiet:
-        c = result.counts
-        print(
-            f"{result.summary['problem']['name']}: method {result.summary['method']}, "
-            f"{result.ran} run now, {result.skipped} finished before"
-        )
-        print(result.report(top=10))
-        print(f"\nwrote {', '.join(p.name for p in result.paths)} in {result.out_dir}")
-        if c.get("failed"):
-            print(
-                f"{c['failed']} start(s) failed: see {result.out_dir / 'runs.jsonl'} (status, error); "
-                "--retry-failed re-runs them"
-            )
+            return _interrupted(exc, args)
+    _report(result, args)
     if result.counts["done"] and not result.counts.get("succeeded", result.counts["done"] - result.counts["failed"]):
         raise SolveError(f"no start converged ({result.counts['done']} failed): see {result.out_dir / 'runs.jsonl'}")
     return 0
@@ -129,14 +143,21 @@ def add_sweep_parser(sub) -> None:
         "--method",
         choices=("nlp", "grid"),
         default="nlp",
-        help="nlp: the multistart NLP sweep (default); grid: the grid method (mh370nlp.gridsearch)",
+        help="nlp: the multistart NLP sweep (default); grid: the grid method (mh370nlp.search.grid)",
     )
     s.add_argument("--fuel", choices=("hard", "soft", "off"), default=None, help="fuel exhaustion at t7")
     s.add_argument(
         "--objective", choices=("arc-distance", "bto", "bto+bfo"), default=None, help="least-squares objective"
     )
-    s.add_argument("--retry-failed", action="store_true", help="re-run the starts recorded as failed")
-    s.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no report")
+    s.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="also re-run the starts that failed for good (solver-failed, outside-weather, error); a plain re-run "
+        "re-runs those that timed out or whose worker died",
+    )
+    s.add_argument(
+        "-q", "--quiet", action="store_true", help="no progress bar and no report (warnings still go to stderr)"
+    )
     s.set_defaults(func=cmd_sweep)
 
 

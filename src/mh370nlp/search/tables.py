@@ -85,7 +85,25 @@ def consistent_columns(solutions: Sequence[dict[str, Any]]) -> list[str]:
         "bto_rms_us",
         "bfo_rms_hz",
         "bfo_bias_hz",
+        "warnings",
     ]
+
+
+def warning_text(sol: dict[str, Any]) -> str | None:
+    """The warnings of a solution (weather clamped to the grid edge, ...) on one line, or ``None``."""
+    return "; ".join(str(w) for w in sol.get("warnings") or []) or None
+
+
+def warning_lines(solutions: Sequence[dict[str, Any]]) -> list[str]:
+    """One line per solution that carries warnings: its rank (by epsilon), epsilon, FL and the warnings."""
+    ranked = sorted(solutions, key=lambda s: (s.get("epsilon_km") is None, s.get("epsilon_km") or 0.0))
+    out = []
+    for rank, s in enumerate(ranked, start=1):
+        text = warning_text(s)
+        if text:
+            eps, fl = s.get("epsilon_km"), s["parameters"].get("fl")
+            out.append(f"solution {rank} (epsilon {format_cell('epsilon_km', eps)} km, FL {fl:g}): {text}")
+    return out
 
 
 def solution_row(sol: dict[str, Any], columns: Sequence[str]) -> dict[str, Any]:
@@ -102,6 +120,8 @@ def solution_row(sol: dict[str, Any], columns: Sequence[str]) -> dict[str, Any]:
             v = fuel.get(c)
         elif c in ("end_lat_deg", "end_lon_deg"):
             v = end.get(c[4:])
+        elif c == "warnings":
+            v = warning_text(sol)
         else:  # handshake columns: <name>_lat_deg, <name>_lon_deg, <name>_gs_kt (a name may contain '_')
             v = None
             for suffix in ("_lat_deg", "_lon_deg", "_gs_kt"):
@@ -404,12 +424,21 @@ def write_tables(out_dir: str | Path, solutions: Sequence[dict[str, Any]], thres
 
 
 def format_report(
-    solutions: Sequence[dict[str, Any]], threshold_km: float, counts: dict[str, Any] | None = None, *, top: int = 10
+    solutions: Sequence[dict[str, Any]],
+    threshold_km: float,
+    counts: dict[str, Any] | None = None,
+    *,
+    top: int = 10,
+    status_counts: dict[str, int] | None = None,
 ) -> str:
-    """The end-of-run report: counts, the best solutions, the flight-level table and the end-point range."""
+    """The end-of-run report: counts (and the failed runs by status), the best solutions, their warnings, the
+    flight-level table and the end-point range."""
     lines = []
     if counts:
         lines.append(", ".join(f"{k} {v}" for k, v in counts.items() if not isinstance(v, dict)))
+    failed = {k: v for k, v in (status_counts or {}).items() if k != "ok" and v}
+    if failed:
+        lines.append("failed runs: " + ", ".join(f"{k} {v}" for k, v in failed.items()))
     best = sorted((s for s in solutions if s.get("success", True)), key=lambda s: s["epsilon_km"])[:top]
     if best:
         cols = [
@@ -434,6 +463,9 @@ def format_report(
         lines.append(to_text(["ok", *cols], rows))
     else:
         lines += ["", "no solution"]
+    warned = warning_lines(solutions)
+    if warned:
+        lines += ["", "warnings:", *(f"  {w}" for w in warned)]
     fcols, frows = flight_level_rows(solutions, threshold_km)
     if frows:
         lines += ["", "flight levels:", to_text(fcols, frows)]

@@ -1,0 +1,342 @@
+"""The generic run loop of a search stage: tasks with stable ids, run on an executor, streamed to the store.
+
+A :class:`Stage` is a list of :class:`Task` (a stable id, the picklable arguments of the task function, and the
+fields its record carries) and a task function ``fn(args) -> {"record": {...}, "payload": ...}``.
+:func:`run_stage` skips the tasks the output folder already holds (resume), runs the rest on an executor
+(:mod:`mh370nlp.search.executors`) and streams each result to the folder (:mod:`mh370nlp.search.store`) as it
+comes.  :func:`drive` is the loop itself: at most ``capacity`` tasks in flight, timeouts, retries, and the
+interrupts:
+
+- a task that times out or whose worker dies is retried ``retries`` times, then recorded as ``timeout`` /
+  ``worker-died`` (transient: a re-run of the same command runs it again);
+- a task function that raises is recorded as ``error`` (permanent), unless it raises :class:`StopRun` (an input
+  changed under the run, the cluster is gone), which stops the whole run;
+- Ctrl-C (SIGINT) and SIGTERM stop the run; what finished is kept (:attr:`StageRun.signum` says which).
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from ..core.errors import Mh370Error
+from .status import ERROR, OK, TIMEOUT, WORKER_DIED
+
+# outcome kinds of a submitted task (what an executor reports)
+DONE = "done"  # the task function returned: value
+RAISED = "raised"  # the task function raised: value is the exception
+TIMED_OUT = "timed-out"  # ended by the executor after its timeout
+DIED = "died"  # its worker process died: value says how
+LOST = "lost"  # the executor lost it (a broken pool, a cancelled future): not the task's fault, run it again
+
+
+class StopRun(Mh370Error):
+    """A fault that stops the whole run (an input file changed, the cluster went away): what finished is kept."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+
+@dataclass
+class Outcome:
+    handle: Any
+    kind: str
+    value: Any = None
+
+
+@dataclass(frozen=True)
+class Task:
+    """One task of a stage: a stable ``id``, the picklable ``args`` of the task function, and the ``fields``
+    its record carries besides what the function returns."""
+
+    id: str
+    args: dict[str, Any]
+    fields: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Stage:
+    """A list of tasks and the function that runs one.  ``noun`` names a task in messages; ``score`` is a record
+    field whose least value the progress bar shows; ``record_defaults`` are keys every record carries."""
+
+    name: str
+    tasks: Sequence[Task]
+    fn: Callable[[dict], dict]
+    timeout_s: float
+    retries: int
+    noun: str = "task"
+    score: str | None = None
+    record_defaults: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Attempt:
+    task: Task
+    tries: int = 0  # submissions
+    charged: int = 0  # failures charged to it (timeouts, worker deaths)
+    t_submit: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Result:
+    """The final result of a task in this run: ``value`` (what the function returned) or a failure."""
+
+    value: dict | None = None
+    status: str | None = None
+    error: str | None = None
+
+
+def now_utc() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def describe(exc: BaseException) -> str:
+    """One line for an exception a task raised (a user error is its own message)."""
+    return str(exc) if isinstance(exc, Mh370Error) else f"{type(exc).__name__}: {exc}"
+
+
+# ------------------------------------------------------------------------------------- the loop
+class _Loop:
+    def __init__(self, executor, tasks, fn, emit, timeout_s, retries, log, noun):
+        self.ex, self.fn, self.emit, self.log, self.noun = executor, fn, emit, log, noun
+        self.timeout_s, self.retries = float(timeout_s), int(retries)
+        self.pending: deque[Attempt] = deque(Attempt(t) for t in tasks)
+        self.inflight: dict[Any, Attempt] = {}
+        self.lost_in_a_row = 0
+
+    def run(self) -> None:
+        while self.pending or self.inflight:
+            self.fill()
+            for o in self.ex.wait(list(self.inflight), self.poll_s()):
+                self.handle(o)
+            if not self.ex.enforces_timeouts:
+                self.expire()
+
+    def fill(self) -> None:
+        while self.pending and len(self.inflight) < self.ex.capacity:
+            a = self.pending.popleft()
+            a.tries += 1
+            a.t_submit = time.monotonic()
+            args = {**a.task.args, "attempt": a.tries - 1}
+            h = self.ex.submit(self.fn, args, timeout_s=self.timeout_s, key=f"mh370nlp-{a.task.id}-{a.tries - 1}")
+            self.inflight[h] = a
+
+    def poll_s(self) -> float:
+        if self.ex.enforces_timeouts or not self.inflight:
+            return 1.0
+        first = min(a.t_submit for a in self.inflight.values()) + self.timeout_s
+        return max(0.05, min(1.0, first - time.monotonic()))
+
+    def handle(self, o: Outcome) -> None:
+        a = self.inflight.pop(o.handle, None)
+        if a is None:  # a task given up on (timed out) that finished after all
+            return
+        if o.kind == LOST:
+            self.lost_in_a_row += 1
+            if self.lost_in_a_row > max(3, 2 * self.ex.capacity):
+                raise StopRun(f"{self.ex.name}: the executor keeps losing tasks ({o.value})")
+            self.pending.appendleft(a)
+            return
+        self.lost_in_a_row = 0
+        if o.kind == DONE:
+            self.emit(a, Result(value=o.value))
+        elif o.kind == RAISED:
+            if isinstance(o.value, StopRun):
+                raise o.value
+            self.emit(a, Result(status=ERROR, error=describe(o.value)))
+        elif o.kind == TIMED_OUT:
+            self.charge(a, TIMEOUT, f"no result within {self.timeout_s:g} s")
+        else:
+            self.charge(a, WORKER_DIED, f"its worker process died ({o.value})")
+
+    def expire(self) -> None:
+        """(executors that do not end tasks themselves) give up on the tasks in flight for over the timeout."""
+        now = time.monotonic()
+        late = [(h, a) for h, a in self.inflight.items() if now - a.t_submit > self.timeout_s]
+        if not late:
+            return
+        for h, _ in late:
+            self.inflight.pop(h)
+        self.ex.cancel([h for h, _ in late])
+        for _, a in late:
+            self.charge(a, TIMEOUT, f"no result within {self.timeout_s:g} s")
+
+    def charge(self, a: Attempt, status: str, why: str) -> None:
+        a.charged += 1
+        a.notes.append(why)
+        if a.charged > self.retries:
+            self.emit(a, Result(status=status, error="; ".join(a.notes)))
+        else:
+            self.log(f"{self.noun} {a.task.id}: {why}; retry {a.charged} of {self.retries}")
+            self.pending.append(a)
+
+
+def drive(
+    executor,
+    tasks: Sequence[Task],
+    fn: Callable[[dict], dict],
+    emit: Callable[[Attempt, Result], None],
+    *,
+    timeout_s: float,
+    retries: int,
+    log: Callable[[str], None],
+    noun: str = "task",
+) -> None:
+    """Run every task on ``executor``; ``emit(attempt, result)`` once per task with its final result.  Raises
+    :class:`StopRun` (from a task or the executor) and ``KeyboardInterrupt`` (Ctrl-C, SIGTERM) as they come."""
+    _Loop(executor, tasks, fn, emit, timeout_s, retries, log, noun).run()
+
+
+# ------------------------------------------------------------------------------- progress, signals
+class Progress:
+    """A tqdm bar on stderr (when ``show``): tasks done, how many succeeded and failed, the best score."""
+
+    def __init__(self, total: int, desc: str, unit: str, show: bool, score: str | None = None):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=not show, dynamic_ncols=True)
+        self.score, self.ok, self.failed, self.best = score, 0, 0, math.inf
+
+    def add(self, record: dict) -> None:
+        if record.get("success"):
+            self.ok += 1
+            if self.score and record.get(self.score) is not None:
+                self.best = min(self.best, float(record[self.score]))
+        else:
+            self.failed += 1
+        post = {"ok": self.ok, "failed": self.failed}
+        if self.score and math.isfinite(self.best):
+            post["best"] = f"{self.best:.2f}"
+        self.bar.set_postfix(post, refresh=False)
+        self.bar.update(1)
+
+    def write(self, msg: str) -> None:
+        if self.bar.disable:
+            print(msg, file=sys.stderr)
+        else:
+            self.bar.write(msg, file=sys.stderr)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+@contextmanager
+def sigterm_interrupts() -> Iterator[None]:
+    """Within the block, SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+# ------------------------------------------------------------------------------------ the stage
+@dataclass
+class StageRun:
+    """What :func:`run_stage` did: the latest record of every task of the stage (earlier runs' and this one's),
+    how many tasks it ran and skipped, and why it stopped early (``signum``: the signal; ``stopped``: a
+    :class:`StopRun`)."""
+
+    latest: dict[str, dict]
+    ran: int = 0
+    skipped: int = 0
+    backend: str = ""
+    signum: int | None = None
+    stopped: StopRun | None = None
+
+    @property
+    def interrupted(self) -> bool:
+        return self.signum is not None or self.stopped is not None
+
+
+def _record(stage: Stage, a: Attempt, result: Result) -> tuple[dict, Any]:
+    rec = {"id": a.task.id, **a.task.fields, "status": ERROR, "success": False, **stage.record_defaults}
+    payload = None
+    if result.value is not None:
+        rec.update(result.value.get("record") or {})
+        payload = result.value.get("payload")
+    else:
+        rec.update(status=result.status, success=False, error=result.error)
+    rec["success"] = bool(rec.get("success")) and rec.get("status") == OK
+    rec["attempts"] = a.tries
+    rec["finished_utc"] = now_utc()
+    return rec, payload
+
+
+def _close(executor, cancel: bool) -> None:
+    try:
+        executor.close(cancel=cancel)
+    except KeyboardInterrupt:  # a second Ctrl-C while shutting down: now, at once
+        executor.close(cancel=True)
+
+
+def run_stage(
+    stage: Stage,
+    streams,
+    make_executor: Callable[[], Any],
+    *,
+    retry_failed: bool = False,
+    show_progress: bool = False,
+    log: Callable[[str], None] | None = None,
+) -> StageRun:
+    """Run the tasks of ``stage`` that ``streams`` (:class:`mh370nlp.search.store.Streams`) does not hold yet on
+    the executor ``make_executor()`` makes, streaming each result.  ``log(msg)``: progress messages (default:
+    on stderr, above the bar).  Never raises for Ctrl-C, SIGTERM or a :class:`StopRun`: see :class:`StageRun`."""
+    latest = streams.latest(t.id for t in stage.tasks)
+    finished = streams.finished(latest, retry_failed=retry_failed)
+    todo = [t for t in stage.tasks if t.id not in finished]
+    run = StageRun(latest, skipped=len(stage.tasks) - len(todo))
+    if not todo:
+        return run
+    executor = make_executor()  # before anything is written: an unreachable cluster leaves the folder as it was
+    run.backend = executor.name
+    progress = Progress(len(todo), stage.name, stage.noun, show_progress, stage.score)
+    say = log or (lambda msg: progress.write(f"mh370nlp: {msg}"))
+
+    def emit(a: Attempt, result: Result) -> None:
+        rec, payload = _record(stage, a, result)
+        streams.write(rec, payload)
+        latest[a.task.id] = rec
+        run.ran += 1
+        progress.add(rec)
+
+    completed = False
+    try:
+        with streams.writing(), sigterm_interrupts():
+            try:
+                say(f"{len(stage.tasks)} {stage.noun}s, {run.skipped} finished before: running {len(todo)} on "
+                    f"{executor.name} into {streams.folder}")  # fmt: skip
+                drive(executor, todo, stage.fn, emit, timeout_s=stage.timeout_s, retries=stage.retries, log=say,
+                      noun=stage.noun)  # fmt: skip
+                completed = True
+            except KeyboardInterrupt as exc:
+                run.signum = getattr(exc, "signum", signal.SIGINT)
+            except StopRun as exc:
+                run.stopped = exc
+            finally:
+                _close(executor, cancel=not completed)
+    finally:
+        progress.close()
+    return run
