@@ -50,7 +50,8 @@ def tiny_toml(folder, ttt_hi=13.5, ttt_step=1.0, tk_step=2.0, timeout_s=300.0, w
     if extra:
         text = text.replace("[observations]\n", f"[observations]\n{extra}\n", 1)
     path = folder / "tiny.toml"
-    path.write_text(text + TINY_TOML_SWEEP.format(ttt_hi=ttt_hi, ttt_step=ttt_step, tk_step=tk_step, timeout_s=timeout_s))
+    sweep = TINY_TOML_SWEEP.format(ttt_hi=ttt_hi, ttt_step=ttt_step, tk_step=tk_step, timeout_s=timeout_s)
+    path.write_text(text + sweep)
     return path
 
 

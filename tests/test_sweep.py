@@ -1,12 +1,11 @@
-"""The multistart sweep: grid, clusters, summary and tables, resume, Dask, worker crashes, timeouts, Ctrl-C."""
+"""The multistart sweep: grid, clusters, summary and tables, resume, setup by content, Dask, the command line.
+
+Faults (crashes, timeouts, signals, locks, lost clusters) are in test_sweep_faults.py."""
 
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import signal
-import subprocess
 import sys
 import time
 import types
@@ -17,69 +16,19 @@ import pytest
 from mh370nlp.core.errors import Mh370Error
 from mh370nlp.inputs.problem import Axis, load_problem
 from mh370nlp.results.documents import schema, validate
-from mh370nlp.search import sweep, tables
+from mh370nlp.search import fingerprint, gridmethod, multistart, starts, tables
+from mh370nlp.search.multistart import run_sweep
+from mh370nlp.search.status import STATUSES
 
-from .conftest import ROOT, WEATHER_NC
-
-PLETER = ROOT / "problems" / "pleter2016.toml"
-TINY_BOX = {
-    "ttt_min": Axis(12.5, 13.5, 1.0),
-    "tk_deg": Axis(186.0, 188.0, 2.0),
-    "speed": Axis(0.835, 0.835, 0.01),
-    "fl": Axis(390.0, 390.0, 10.0),
-}
-TINY_TOML_SWEEP = """
-[sweep]
-threshold_km = 25.0
-timeout_s = 300.0
-retries = 1
-boxes = ["tiny"]
-bounds = {{ tk_deg = {{ lower = 111.0, upper = 471.0 }} }}
-
-[sweep.starts.tiny]
-ttt_min = {{ lower = 12.5, upper = {ttt_hi}, step = {ttt_step} }}
-tk_deg = {{ lower = 186.0, upper = 188.0, step = {tk_step} }}
-mach = {{ lower = 0.835, upper = 0.835, step = 0.01 }}
-fl = {{ lower = 390.0, upper = 390.0, step = 10.0 }}
-"""
-
-
-def tiny_problem(**sweep_changes):
-    """pleter2016 with fuel off and a 2x2x1x1 start box around TTT 13, TK 187, M 0.835, FL 390."""
-    p = load_problem(PLETER)
-    return replace(
-        p, fuel_constraint="off", sweep=replace(p.sweep, starts={"tiny": TINY_BOX}, boxes=("tiny",), **sweep_changes)
-    )
-
-
-def tiny_toml(folder, ttt_hi=13.5, ttt_step=1.0, tk_step=2.0):
-    """The same problem as a file (for the command line)."""
-    text = PLETER.read_text().split("# mh370nlp sweep:")[0]
-    text = text.replace('constraint = "soft"', 'constraint = "off"')
-    text = text.replace('path = "../data/weather/gdas1_20140307T18_20140308T03.nc"', f'path = "{WEATHER_NC}"')
-    path = folder / "tiny.toml"
-    path.write_text(text + TINY_TOML_SWEEP.format(ttt_hi=ttt_hi, ttt_step=ttt_step, tk_step=tk_step))
-    return path
-
-
-def lines(path):
-    return [json.loads(ln) for ln in path.read_text().splitlines() if ln.strip()]
-
-
-def same_clusters(a, b):
-    assert len(a) == len(b)
-    for ca, cb in zip(a, b, strict=True):
-        for k in ("ttt_min", "tk_unwrapped_deg", "mach", "fl"):
-            assert ca["parameters"][k] == pytest.approx(cb["parameters"][k], abs=1e-6), k
-        assert ca["epsilon_km"] == pytest.approx(cb["epsilon_km"], abs=1e-6)
-        assert ca["count"] == cb["count"]
+from .conftest import WEATHER_NC
+from .sweep_setup import PLETER, lines, same_clusters, tiny_problem, tiny_toml
 
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep") / "tiny"
     t0 = time.perf_counter()
-    result = sweep.run_sweep(tiny_problem(), out, weather=WEATHER_NC, jobs=1, quiet=True)
+    result = run_sweep(tiny_problem(), out, weather=WEATHER_NC, jobs=1, quiet=True)
     result.elapsed_s = time.perf_counter() - t0
     return result
 
@@ -87,22 +36,22 @@ def tiny_run(tmp_path_factory):
 # ------------------------------------------------------------------------------------ the grid
 def test_start_grid_ids_bounds_and_fl_groups():
     p = load_problem(PLETER)
-    starts = sweep.start_grid(p)
-    assert len(starts) == 3 * 3 * 3 * 4 + 2 * 11 * 2 * 2  # refined + discovery
-    assert len({s.id for s in starts}) == len(starts)
-    fls = [s.params["fl"] for s in starts]
+    grid = starts.start_grid(p)
+    assert len(grid) == 3 * 3 * 3 * 4 + 2 * 11 * 2 * 2  # refined + discovery
+    assert len({s.id for s in grid}) == len(grid)
+    fls = [s.params["fl"] for s in grid]
     assert fls == sorted(fls)  # grouped by flight level
-    assert [s.id for s in sweep.start_grid(p)] == [s.id for s in starts]  # stable
-    assert {s.box for s in sweep.start_grid(p, ["discovery"])} == {"discovery"}
-    eff = sweep.sweep_problem(p)
+    assert [s.id for s in starts.start_grid(p)] == [s.id for s in grid]  # stable
+    assert {s.box for s in starts.start_grid(p, ["discovery"])} == {"discovery"}
+    eff = starts.sweep_problem(p)
     assert (eff.bounds["tk_deg"].lower, eff.bounds["tk_deg"].upper) == (111.0, 471.0)
     assert not eff.bounds["fl"].free and eff.bounds["ttt_min"] == p.bounds["ttt_min"]
-    assert sweep.start_id("a", starts[0].params) != sweep.start_id("b", starts[0].params)
+    assert starts.start_id("a", grid[0].params) != starts.start_id("b", grid[0].params)
     with pytest.raises(Mh370Error, match="no start box"):
-        sweep.start_grid(p, ["nope"])
+        starts.start_grid(p, ["nope"])
     bad = replace(p, sweep=replace(p.sweep, starts={"x": {"tk_deg": Axis(100.0, 110.0, 10.0)}}, boxes=("x",)))
     with pytest.raises(Mh370Error, match=r"sweep.starts.x.tk_deg: 100 outside the sweep bounds"):
-        sweep.start_grid(bad)
+        starts.start_grid(bad)
 
 
 # ------------------------------------------------------------------------- the tiny sweep, -j 1
@@ -115,9 +64,24 @@ def test_tiny_sweep_summary_is_valid(tiny_run):
 
     jsonschema.Draft202012Validator.check_schema(schema("mh370nlp.sweep"))
 
-    assert doc["kind"] == "mh370nlp.sweep" and doc["method"] == "nlp" and doc["schema_version"] == "1.0"
+    assert doc["kind"] == "mh370nlp.sweep" and doc["method"] == "nlp" and doc["schema_version"] == "1.1"
     c = doc["counts"]
-    assert (c["starts"], c["done"], c["failed"]) == (4, 4, 0)
+    assert (c["starts"], c["done"], c["failed"], c["outside_weather"]) == (4, 4, 0, 0)
+    # every input by path and content (independent hashes of the files)
+    import hashlib
+
+    from mh370nlp.inputs.handshakes import default_handshakes_path
+
+    def sha(path):
+        return hashlib.sha256(open(path, "rb").read()).hexdigest()
+
+    inputs = doc["inputs"]
+    assert inputs["weather"] == {"path": str(WEATHER_NC.resolve()), "sha256": sha(WEATHER_NC)}
+    assert inputs["problem"] == {"path": str(PLETER.resolve()), "sha256": sha(PLETER)}
+    hs = default_handshakes_path().resolve()
+    assert inputs["handshakes"] == {"path": str(hs), "sha256": sha(hs)}
+    assert doc["weather"]["sha256"] == inputs["weather"]["sha256"]
+    assert doc["status_counts"] == {s: (4 if s == "ok" else 0) for s in STATUSES}
     assert c["clusters"] == len(doc["clusters"]) == len(doc["solutions"]) >= 1
     assert c["consistent"] >= 1 and doc["threshold_km"] == 25.0
     assert sum(cl["count"] for cl in doc["clusters"]) == 4
@@ -169,7 +133,8 @@ def test_tiny_sweep_tables(tiny_run):
         for q in ("lat_deg", "lon_deg", "gs_kt"):
             assert f"arc{arc}_{q}" in cols
     tail = ["end_lat_deg", "end_lon_deg", "fuel_error_pct", "fuel_error_s", "epsilon_no_wind_km"]
-    assert cols[-8:] == [*tail, "bto_rms_us", "bfo_rms_hz", "bfo_bias_hz"]
+    assert cols[-9:] == [*tail, "bto_rms_us", "bfo_rms_hz", "bfo_bias_hz", "warnings"]
+    assert all(r["warnings"] == "" for r in rows)  # no clamping inside the grid
     assert len(rows) == tiny_run.counts["consistent"]
     assert float(rows[0]["epsilon_km"]) == pytest.approx(tiny_run.solutions[0]["epsilon_km"], rel=1e-12)
     md = (out / "consistent.md").read_text().splitlines()
@@ -241,7 +206,7 @@ def test_geojson_encloses_spread_end_points(tiny_run):
 
 # ------------------------------------------------------------------------------------- resume
 @pytest.mark.slow
-def test_resume_runs_only_missing_starts(tiny_run, tmp_path, monkeypatch):
+def test_resume_runs_only_missing_starts(tiny_run, tmp_path):
     out = tmp_path / "resume"
     shutil.copytree(tiny_run.out_dir, out)
     runs = (out / "runs.jsonl").read_text().splitlines(keepends=True)
@@ -249,9 +214,12 @@ def test_resume_runs_only_missing_starts(tiny_run, tmp_path, monkeypatch):
     # drop two lines, and leave a truncated last line (a crash while appending)
     (out / "runs.jsonl").write_text(runs[0] + runs[2] + runs[1][:40])
     calls = []
-    real = sweep.run_start
-    monkeypatch.setattr(sweep, "run_start", lambda task: calls.append(task["start"]["id"]) or real(task))
-    again = sweep.run_sweep(tiny_problem(), out, weather=WEATHER_NC, jobs=1, quiet=True, progress=True)
+
+    def counting(task):  # in-process: any callable will do
+        calls.append(task["start"]["id"])
+        return multistart.solve_start(task)
+
+    again = run_sweep(tiny_problem(), out, weather=WEATHER_NC, jobs=1, quiet=True, progress=True, task=counting)
     assert sorted(calls) == sorted(dropped)
     assert (again.ran, again.skipped) == (2, 2)
     recs = lines(out / "runs.jsonl")  # the truncated line is gone, every line parses
@@ -261,7 +229,7 @@ def test_resume_runs_only_missing_starts(tiny_run, tmp_path, monkeypatch):
     # nothing left to do: no solve, the summary is rebuilt from the files
     calls.clear()
     (out / "summary.json").unlink()
-    third = sweep.run_sweep(tiny_problem(), out, weather=WEATHER_NC, jobs=1, quiet=True)
+    third = run_sweep(tiny_problem(), out, weather=WEATHER_NC, jobs=1, quiet=True, task=counting)
     assert calls == [] and third.ran == 0 and (out / "summary.json").exists()
     same_clusters(third.clusters, tiny_run.clusters)
     assert third.solutions[0]["epsilon_km"] == pytest.approx(tiny_run.solutions[0]["epsilon_km"], abs=1e-9)
@@ -271,8 +239,113 @@ def test_resume_runs_only_missing_starts(tiny_run, tmp_path, monkeypatch):
 def test_another_setup_in_the_folder_is_refused(tiny_run, tmp_path):
     out = tmp_path / "other"
     shutil.copytree(tiny_run.out_dir, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
     with pytest.raises(Mh370Error, match="another setup"):
-        sweep.run_sweep(replace(tiny_problem(), objective="bto"), out, weather=WEATHER_NC, jobs=1, quiet=True)
+        run_sweep(replace(tiny_problem(), objective="bto"), out, weather=WEATHER_NC, jobs=1, quiet=True)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_setup_id_covers_content_not_paths(tmp_path):
+    """The same bytes under another path: the same setup; one byte changed in any input: another setup."""
+    from mh370nlp.inputs.handshakes import default_handshakes_path
+
+    p = tiny_problem()
+    w2, hs2 = tmp_path / "w.nc", tmp_path / "hs.csv"
+    shutil.copy(WEATHER_NC, w2)
+    shutil.copy(default_handshakes_path(), hs2)
+    sha_w = fingerprint.file_sha256(WEATHER_NC)
+    base = fingerprint.setup_id(p, fingerprint.input_files(p, str(WEATHER_NC), sha_w))
+    moved = replace(p, handshakes_path=str(hs2))
+    assert fingerprint.setup_id(moved, fingerprint.input_files(moved, str(w2), fingerprint.file_sha256(w2))) == base
+    hs2.write_text(hs2.read_text().replace("18400", "18401"))  # the 7th arc's BTO, one microsecond off
+    assert fingerprint.setup_id(moved, fingerprint.input_files(moved, str(w2), sha_w)) != base
+    assert fingerprint.setup_id(p, fingerprint.input_files(p, str(WEATHER_NC), "0" * 64)) != base
+    edited = replace(p, sha256="f" * 64)  # the problem file edited (even where no setting changed)
+    assert fingerprint.setup_id(edited, fingerprint.input_files(edited, str(WEATHER_NC), sha_w)) != base
+
+
+@pytest.mark.slow
+def test_resume_after_the_handshake_table_was_edited_is_refused(tmp_path, capsys):
+    """Runs on the old table are never mixed with runs on the new one: one line, exit 2, the folder untouched."""
+    from mh370nlp.inputs.handshakes import default_handshakes_path
+
+    hs = tmp_path / "handshakes.csv"
+    shutil.copy(default_handshakes_path(), hs)
+    toml = tiny_toml(tmp_path, ttt_hi=12.5, tk_step=2.0, extra=f'handshakes = "{hs}"')  # 2 starts
+    out = tmp_path / "hs"
+    args = ["sweep", str(toml), "-o", str(out), "-j", "1", "-q"]
+    assert _main(args) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["inputs"]["handshakes"] == {"path": str(hs), "sha256": fingerprint.file_sha256(hs)}
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    hs.write_text(hs.read_text().replace("18400", "18401"))
+    capsys.readouterr()
+    assert _main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mh370nlp: error:") and "another setup" in err[0], err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_worker_checks_the_weather_it_opens(tmp_path):
+    """A worker that opens a weather file whose content is not the one the sweep hashed stops the run."""
+    p = tiny_problem()
+    st = starts.start_grid(p)[0]
+    inputs = fingerprint.input_files(p, str(WEATHER_NC), "e" * 64).to_dict()
+    task = {"problem": p, "inputs": inputs, "setup": "weather-check", "overrides": {},
+            "start": {"id": st.id, "box": st.box, "params": st.params}}  # fmt: skip
+    with pytest.raises(fingerprint.InputChanged, match=r"weather file changed during the run .*eeeeeeeeeeee"):
+        multistart.solve_start(task)
+
+
+# ------------------------------------------------------------------------------- outside the weather
+def _cropped_weather(folder, south_deg):
+    """The weather grid cut at ``south_deg`` (the end points near 39 S then lie outside it)."""
+    import xarray as xr
+
+    path = folder / f"cropped{south_deg:g}.nc"
+    with xr.open_dataset(WEATHER_NC) as ds:
+        ds.sel(latitude=slice(15.0, south_deg)).load().to_netcdf(path)
+    return path
+
+
+@pytest.mark.slow
+def test_outside_weather_is_its_own_status(tmp_path):
+    """A trajectory that leaves the weather grid: status outside-weather (permanent), counted apart."""
+    w = _cropped_weather(tmp_path, -36.0)
+    p = tiny_problem()
+    p = replace(p, sweep=replace(p.sweep, starts={"one": {**p.sweep.starts["tiny"], "tk_deg": Axis(187, 187, 1)}},
+                                 boxes=("one",)))  # fmt: skip
+    res = run_sweep(p, tmp_path / "out", weather=w, jobs=1, quiet=True)
+    recs = lines(tmp_path / "out" / "runs.jsonl")
+    assert [r["status"] for r in recs] == ["outside-weather", "outside-weather"]
+    assert all("leaves the weather grid" in r["error"] and "latitude" in r["error"] for r in recs)
+    assert res.counts["outside_weather"] == 2 and res.counts["failed"] == 2
+    assert res.summary["status_counts"]["outside-weather"] == 2 and res.summary["status_counts"]["solver-failed"] == 0
+    assert "failed runs: outside-weather 2" in res.report()
+    again = run_sweep(p, tmp_path / "out", weather=w, jobs=1, quiet=True)  # permanent: not re-run
+    assert again.ran == 0
+
+
+@pytest.mark.slow
+def test_clamp_warnings_reach_the_report_the_tables_and_stderr(tmp_path, capsys):
+    w = _cropped_weather(tmp_path, -36.0)
+    toml = tiny_toml(tmp_path, ttt_hi=12.5, tk_step=2.0, weather=w)  # 2 starts
+    toml.write_text(toml.read_text().replace('out_of_domain = "raise"', 'out_of_domain = "clamp"'))
+    assert 'out_of_domain = "clamp"' in toml.read_text()
+    out = tmp_path / "clamp"
+    assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "-q"]) == 0
+    captured = capsys.readouterr()
+    warned = [ln for ln in captured.err.splitlines() if ln.startswith("mh370nlp: warning: solution 1")]
+    assert len(warned) == 1 and "clamped" in warned[0] and captured.out == ""
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["solutions"][0]["warnings"] and all(r["warnings"] for r in lines(out / "runs.jsonl"))
+    import csv
+
+    with open(out / "consistent.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows and all("clamped" in r["warnings"] for r in rows)
+    assert "clamped" in (out / "consistent.md").read_text()
+    assert "warnings:" in tables.format_report(doc["solutions"], 25.0, doc["counts"])
 
 
 # ----------------------------------------------------------------------------------------- Dask
@@ -280,9 +353,7 @@ def test_another_setup_in_the_folder_is_refused(tiny_run, tmp_path):
 def test_dask_gives_the_same_solutions(tiny_run, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-        res = sweep.run_sweep(
-            tiny_problem(), tmp_path / "dask", weather=WEATHER_NC, dask=cl.scheduler_address, quiet=True
-        )
+        res = run_sweep(tiny_problem(), tmp_path / "dask", weather=WEATHER_NC, dask=cl.scheduler_address, quiet=True)
     assert res.backend.startswith("Dask")
     assert res.counts["done"] == 4 and res.counts["failed"] == 0
     assert len({r["worker"] for r in res.records}) == 2  # both workers took starts
@@ -290,48 +361,37 @@ def test_dask_gives_the_same_solutions(tiny_run, tmp_path):
     validate(json.loads((tmp_path / "dask" / "summary.json").read_text()))
 
 
-# ------------------------------------------------------------------------- crashes and timeouts
 @pytest.mark.slow
-@pytest.mark.parametrize("times, expect", [(1, "ok"), (99, "worker-died")])
-def test_worker_crash_is_retried(tiny_run, tmp_path, monkeypatch, times, expect):
-    """A worker process that dies (os._exit) on a start: the start is retried in a fresh pool; one that dies
-    every time is marked worker-died after sweep.retries; every other start completes."""
-    victim = sweep.start_grid(tiny_problem())[0].id
-    monkeypatch.setenv(sweep.CRASH_ENV, victim)
-    monkeypatch.setenv(sweep.HOOK_TIMES_ENV, str(times))
-    out = tmp_path / "crash"
-    res = sweep.run_sweep(tiny_problem(), out, weather=WEATHER_NC, jobs=2, quiet=True)
-    assert res.backend.startswith("2 spawn")
-    marker = out / f".{sweep.CRASH_ENV.lower()}-{victim}"
-    assert marker.exists()
-    recs = {r["id"]: r for r in lines(out / "runs.jsonl")}
-    assert len(recs) == 4 and len(lines(out / "runs.jsonl")) == 4
-    assert recs[victim]["status"] == expect and recs[victim]["attempts"] >= 2
-    assert all(r["status"] == "ok" for i, r in recs.items() if i != victim)
-    if expect == "ok":
-        assert len(marker.read_text().split()) == 1
-        same_clusters(res.clusters, tiny_run.clusters)
-    else:
-        assert "worker process died" in recs[victim]["error"] and res.counts["failed"] == 1
-        # charged 1 + retries times; one more when it died with another start in flight (then it is retried
-        # alone, uncharged, so that the death is put down to the right start)
-        assert len(marker.read_text().split()) in (2, 3)
-        assert sum(c["count"] for c in res.clusters) == 3
+def test_dask_workers_see_a_changed_weather_file(tmp_path):
+    """Workers cache grids by content: a weather file changed under a running cluster gives results on the new
+    grid (the same as in this process), under a summary naming the new file's sha256."""
+    distributed = pytest.importorskip("distributed")
+    import xarray as xr
 
-
-@pytest.mark.slow
-def test_timeout_marks_the_start_and_keeps_the_rest(tmp_path, monkeypatch):
-    problem = tiny_problem(timeout_s=15.0, retries=0)
-    victim = sweep.start_grid(problem)[1].id
-    monkeypatch.setenv(sweep.SLEEP_ENV, victim)
-    monkeypatch.setenv(sweep.SLEEP_S_ENV, "600")
-    t0 = time.perf_counter()
-    res = sweep.run_sweep(problem, tmp_path / "slow", weather=WEATHER_NC, jobs=2, quiet=True)
-    assert time.perf_counter() - t0 < 120
-    recs = {r["id"]: r for r in lines(tmp_path / "slow" / "runs.jsonl")}
-    assert recs[victim]["status"] == "timeout" and "15 s" in recs[victim]["error"]
-    assert all(r["status"] == "ok" for i, r in recs.items() if i != victim) and len(recs) == 4
-    assert res.counts["failed"] == 1 and res.summary["status_counts"]["timeout"] == 1
+    w = tmp_path / "w.nc"
+    shutil.copy(WEATHER_NC, w)
+    p = tiny_problem()
+    p = replace(p, sweep=replace(p.sweep, starts={"one": {**p.sweep.starts["tiny"], "ttt_min": Axis(13, 13, 1),
+                                                           "tk_deg": Axis(187, 187, 1)}}, boxes=("one",)))  # fmt: skip
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        first = run_sweep(p, tmp_path / "a", weather=w, dask=cl.scheduler_address, quiet=True)
+        with xr.open_dataset(WEATHER_NC) as ds:
+            stronger = ds.load()
+        stronger["u"] = stronger["u"] * 1.5
+        stronger["v"] = stronger["v"] * 1.5
+        stronger.to_netcdf(tmp_path / "w2.nc")
+        shutil.move(tmp_path / "w2.nc", w)
+        second = run_sweep(p, tmp_path / "b", weather=w, dask=cl.scheduler_address, quiet=True)
+    here = run_sweep(p, tmp_path / "c", weather=w, jobs=1, quiet=True)
+    e1, e2, e3 = (r.solutions[0]["epsilon_km"] for r in (first, second, here))
+    assert abs(e1 - e2) > 0.01  # the winds matter
+    assert e2 == pytest.approx(e3, abs=1e-6)
+    assert (
+        second.summary["inputs"]["weather"]["sha256"]
+        == fingerprint.file_sha256(w)
+        != first.summary["weather"]["sha256"]
+    )
+    assert second.solutions[0]["weather"]["sha256"] == fingerprint.file_sha256(w)
 
 
 # ------------------------------------------------------------------------------- command line
@@ -339,9 +399,6 @@ def _main(argv):
     from mh370nlp.cli.main import main
 
     return main(argv)
-
-
-_SUBPROCESS = "import sys; from mh370nlp.cli.main import main; sys.exit(main(sys.argv[1:]))"
 
 
 @pytest.mark.slow
@@ -388,7 +445,7 @@ def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
         return GridResult()
 
     monkeypatch.setitem(sys.modules, "mh370nlp.search.grid", types.SimpleNamespace(grid_search=grid_search))
-    res = sweep.run_grid(tiny_problem(), tmp_path / "grid", weather=WEATHER_NC, threshold_km=25.0)
+    res = gridmethod.run_grid(tiny_problem(), tmp_path / "grid", weather=WEATHER_NC, threshold_km=25.0)
     assert seen == {"box": "refined", "threshold_km": 25.0}
     doc = json.loads((tmp_path / "grid" / "summary.json").read_text())
     validate(doc)
@@ -399,48 +456,12 @@ def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_cleanly_and_resumes(tmp_path, capsys):
-    toml = tiny_toml(tmp_path, ttt_hi=14.5, ttt_step=0.5, tk_step=1.0)  # 5 x 3 = 15 starts
-    out = tmp_path / "intr"
-    args = ["sweep", str(toml), "-o", str(out), "-j", "2", "--weather", str(WEATHER_NC)]
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(
-        [sys.executable, "-c", _SUBPROCESS, *args],
-        cwd=ROOT,
-        env=env,
-        text=True,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
-    runs = out / "runs.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (runs.exists() and runs.read_text().count("\n") >= 1):
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
-    assert "resume with" in stderr and "Traceback" not in stderr and str(out) in stderr
-    kept = lines(runs)
-    assert 1 <= len(kept) < 15
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["interrupted"] and summary["counts"]["done"] == len(kept)
-    # resume: only the rest runs
-    assert _main([*args[:4], "-j", "1", "--weather", str(WEATHER_NC), "-q"]) == 0
-    recs = lines(runs)
-    ids = [r["id"] for r in recs]
-    assert len(ids) == len(set(ids)) == 15
-    assert ids[: len(kept)] == [r["id"] for r in kept]
-    summary = json.loads((out / "summary.json").read_text())
-    assert not summary["interrupted"] and summary["counts"]["done"] == 15
-
-
-@pytest.mark.slow
 def test_grid_method_with_the_real_grid_search(tmp_path):
     pytest.importorskip("mh370nlp.search.grid")
     box = {"ttt_min": Axis(13.0, 13.5, 0.5), "tk_deg": Axis(187.0, 188.0, 1.0), "mach": Axis(0.83, 0.84, 0.01),
            "fl": Axis(390.0, 390.0, 10.0)}  # fmt: skip
     problem = replace(tiny_problem(), search={"tiny": box})
-    res = sweep.run_grid(problem, tmp_path / "grid", weather=WEATHER_NC, boxes=["tiny"])
+    res = gridmethod.run_grid(problem, tmp_path / "grid", weather=WEATHER_NC, boxes=["tiny"])
     doc = json.loads((tmp_path / "grid" / "summary.json").read_text())
     validate(doc)
     assert doc["method"] == "grid" and doc["counts"]["starts"] == 8 and res.counts["consistent"] >= 1
