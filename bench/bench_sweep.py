@@ -5,6 +5,7 @@ Shows (1) the NLP sweep's best epsilon is no worse than the grid's best, (2) eve
 and their ratio.  Both use the fuel constraint off (the paper's search; fuel is reported, not imposed).
 
     .venv/bin/python bench/bench_sweep.py [-j 2] [--out out/bench_sweep]
+    .venv/bin/python bench/bench_sweep.py --quick [-j 2]   # the NLP sweep alone, 4 FLs, in-process and -j N
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 
 from mh370nlp.inputs.problem import Axis, load_problem
 from mh370nlp.search.grid import grid_search
-from mh370nlp.search.sweep import run_sweep
+from mh370nlp.search.multistart import run_sweep
 from mh370nlp.weather.grid import open_weather
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,13 +29,31 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # NLP starts: one per FL of the refined box (FL is a fixed parameter of each solve), at TTT 12 min, TK 188 deg,
 # M 0.84.  (--start-mach 0.85 / --start-ttt 11 shows a slower start: 26 IPOPT iterations instead of 8.)
-def bench_box(ttt: float, tk: float, mach: float) -> dict:
+def bench_box(ttt: float, tk: float, mach: float, fl_top: float = 430.0) -> dict:
     return {
         "ttt_min": Axis(ttt, ttt, 1.0),
         "tk_deg": Axis(tk, tk, 1.0),
         "speed": Axis(mach, mach, 0.01),
-        "fl": Axis(340.0, 430.0, 10.0),
+        "fl": Axis(340.0, fl_top, 10.0),
     }
+
+
+def time_sweep(problem, jobs: int) -> tuple[float, object]:
+    out = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
+    t = time.perf_counter()
+    sw = run_sweep(problem, out, jobs=jobs, boxes=["bench"], quiet=True, progress=False)
+    dt = time.perf_counter() - t
+    shutil.rmtree(out)
+    return dt, sw
+
+
+def quick(problem, jobs: int) -> None:
+    """The sweep machinery's own cost: 4 starts (FL 340-370) in this process and on -j N worker processes."""
+    for j in sorted({1, jobs}):
+        dt, sw = time_sweep(problem, j)
+        best = min(s["epsilon_km"] for s in sw.solutions)
+        print(f"NLP sweep -j {j} ({sw.backend}): {sw.counts['starts']} starts, {dt:.1f} s wall, "
+              f"{sw.counts['succeeded']} converged, best epsilon {best:.3f} km")  # fmt: skip
 
 
 def main():
@@ -44,10 +63,14 @@ def main():
     ap.add_argument("--start-ttt", type=float, default=12.0)
     ap.add_argument("--start-tk", type=float, default=188.0)
     ap.add_argument("--start-mach", type=float, default=0.84)
+    ap.add_argument("--quick", action="store_true", help="the NLP sweep alone on 4 FLs (no grid)")
     a = ap.parse_args()
     problem = replace(load_problem(ROOT / "problems" / "pleter2016.toml"), fuel_constraint="off")
-    box = bench_box(a.start_ttt, a.start_tk, a.start_mach)
+    box = bench_box(a.start_ttt, a.start_tk, a.start_mach, fl_top=370.0 if a.quick else 430.0)
     problem = replace(problem, sweep=replace(problem.sweep, starts={**problem.sweep.starts, "bench": box}))
+    if a.quick:
+        quick(problem, a.jobs)
+        return
     weather = open_weather(problem.weather_path)
 
     t = time.perf_counter()

@@ -343,7 +343,10 @@ def test_dask_scheduler_closed_mid_sweep(tmp_path):
             run_sweep(problem, out, weather=WEATHER_NC, dask=cl.scheduler_address, quiet=True, task=fn)
     finally:
         th.join(timeout=5)
-        cl.close(timeout=10)
+        try:
+            cl.close(timeout=10)
+        except TimeoutError:  # its scheduler is gone: closing the rest may not finish in time
+            pass
     assert closer_done.is_set() and time.monotonic() - t0 < 120
     assert "\n" not in str(info.value) and "1 of 4 starts done" in str(info.value)
     text = (out / "runs.jsonl").read_text()

@@ -214,6 +214,7 @@ class DaskCluster:
         self.capacity = max(1, sum(self.client.nthreads().values()))
         self.name = f"Dask at {self.address} ({self.capacity} threads)"
         self.last_probe = time.monotonic()
+        self.submitted: set = set()
 
     def _probe(self, first: bool = False) -> None:
         if not self.address.startswith(("tcp://", "ws://")):  # tls needs credentials, inproc a shared loop
@@ -237,7 +238,9 @@ class DaskCluster:
             self.last_probe = time.monotonic()
 
     def submit(self, fn: Callable, args: Any, *, timeout_s: float, key: str):
-        return self.client.submit(fn, args, pure=False, key=f"{key}-{time.monotonic_ns()}")
+        f = self.client.submit(fn, args, pure=False, key=f"{key}-{time.monotonic_ns()}")
+        self.submitted.add(f)
+        return f
 
     def _outcome(self, f) -> Outcome:
         from distributed import KilledWorker
@@ -256,6 +259,7 @@ class DaskCluster:
             self._check_alive()
             done = [f for f in handles if f.done()]
             if done:
+                self.submitted.difference_update(done)
                 return [self._outcome(f) for f in done]
             if deadline is not None and time.monotonic() >= deadline:
                 return []
@@ -277,7 +281,13 @@ class DaskCluster:
             except Exception:  # the worker keeps its busy thread; the run goes on with the others
                 pass
 
-    def close(self, cancel: bool = False, handles: list = ()) -> None:
+    def close(self, cancel: bool = False) -> None:
+        if cancel and self.submitted and self.client.status == "running":
+            try:
+                self.client.cancel(list(self.submitted))
+            except Exception:  # the cluster may be going away too
+                pass
+        self.submitted.clear()
         if self.own:
             try:
                 self.client.close(timeout=self.connect_timeout_s)

@@ -61,14 +61,11 @@ class InputFiles:
 
 def file_sha256(path: str | Path) -> str:
     """The hex sha256 of a file's bytes; a missing or unreadable file is a :class:`DataFileError`."""
-    h = hashlib.sha256()
     try:
         with open(path, "rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
+            return hashlib.file_digest(fh, "sha256").hexdigest()
     except OSError as exc:
         raise DataFileError(path, f"cannot read: {exc.strerror or exc}") from None
-    return h.hexdigest()
 
 
 def handshakes_file(problem: Problem) -> str:

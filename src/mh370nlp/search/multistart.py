@@ -217,7 +217,7 @@ def _stage(problem: Problem, starts: list[Start], base: dict, fn: Callable[[dict
 
 def _task_base(problem: Problem, inputs: InputFiles, setup: str, in_process: bool) -> dict[str, Any]:
     return {
-        "problem": problem if in_process else None,
+        "problem": sweep_problem(problem) if in_process else None,  # as the workers build it
         "overrides": {} if in_process else problem_overrides(problem),
         "inputs": inputs.to_dict(),
         "setup": setup,

@@ -2,9 +2,11 @@
 
 Every function here takes solution documents (``Solution.to_dict()``, as ``mh370nlp solve`` writes them) and
 returns rows, text or GeoJSON; :func:`write_tables` writes them all into a folder atomically.  Both the
-multistart sweep (:mod:`mh370nlp.sweep`) and the grid method use them, so the two write the same files:
+multistart sweep (:mod:`mh370nlp.search.multistart`) and the grid method (:mod:`mh370nlp.search.gridmethod`)
+use them, so the two write the same files:
 
-- ``consistent.csv`` / ``.md``: the consistent solutions (epsilon <= threshold), best first;
+- ``consistent.csv`` / ``.md``: the consistent solutions (epsilon <= threshold), best first, with the warnings
+  of each (weather clamped to the grid edge, ...);
 - ``flight_levels.csv`` / ``.md``: per flight level, the count of consistent solutions and their mean epsilon;
 - ``endpoints.geojson``: the end points E of the consistent solutions and a polygon along the 7th arc that
   encloses them all (RFC 7946: lon, lat order, closed counter-clockwise ring).
