@@ -54,8 +54,8 @@ def test_stage_retries_transient_faults_and_records_the_rest(tmp_path):
                            raise_on=("t3",), sleep_s=60.0)  # fmt: skip
     always_crash = functools.partial(sweep_faults.faulty_echo, marker_dir=str(m), crash_on=("t4",), times=99)
     tasks = _echo_stage(6, fn).tasks
-    rest = driver.Stage("rest", [t for t in tasks if t.id != "t4"], fn, 8.0, 1)
-    stage4 = driver.Stage("t4", [tasks[4]], always_crash, 8.0, 1)  # t4: its worker dies every time
+    rest = driver.Stage("rest", [t for t in tasks if t.id != "t4"], fn, 4.0, 1)
+    stage4 = driver.Stage("t4", [tasks[4]], always_crash, 4.0, 1)  # t4: its worker dies every time
     streams = store.Streams(tmp_path, "s1")
     t0 = time.monotonic()
     run = driver.run_stage(rest, streams, lambda: executors.LocalPool(2), log=lambda msg: None)
@@ -126,36 +126,38 @@ def test_worker_crash_is_retried(tmp_path, times, expect):
 
 @pytest.mark.slow
 def test_timeout_marks_the_start_and_keeps_the_rest(tmp_path):
-    problem = tiny_problem(timeout_s=20.0, retries=0)
+    problem = tiny_problem(timeout_s=5.0, retries=0)
     victim = _ids(problem)[1]
-    fn = functools.partial(sweep_faults.faulty, marker_dir=str(tmp_path), sleep_on=(victim,), sleep_s=600.0)
+    fn = functools.partial(sweep_faults.faulty, marker_dir=str(tmp_path), sleep_on=(victim,), real=False)
     t0 = time.perf_counter()
     res = run_sweep(problem, tmp_path / "slow", weather=WEATHER_NC, jobs=2, quiet=True, task=fn)
-    assert time.perf_counter() - t0 < 120
+    assert time.perf_counter() - t0 < 60
     recs = {r["id"]: r for r in lines(tmp_path / "slow" / "runs.jsonl")}
-    assert recs[victim]["status"] == "timeout" and "20 s" in recs[victim]["error"]
-    assert all(r["status"] == "ok" for i, r in recs.items() if i != victim) and len(recs) == 4
-    assert res.counts["failed"] == 1 and res.summary["status_counts"]["timeout"] == 1
+    assert recs[victim]["status"] == "timeout" and recs[victim]["error"] == "no result within 5 s"
+    assert all(r["status"] == "solver-failed" for i, r in recs.items() if i != victim) and len(recs) == 4
+    assert res.counts["failed"] == 4 and res.summary["status_counts"]["timeout"] == 1
     (pid,) = sweep_faults.marks(tmp_path, "sleep", victim)
     assert not _alive(pid)  # pebble killed the sleeping worker
 
 
 @pytest.mark.slow
 def test_transient_failures_rerun_on_resume_permanent_ones_with_retry_failed(tmp_path):
-    problem = tiny_problem(timeout_s=20.0, retries=0)
+    """A dead worker and a timeout are re-run by the same command; an error and a failed solve only with
+    --retry-failed (the first run's faults are injected, the re-runs solve for real)."""
+    problem = tiny_problem(timeout_s=5.0, retries=0)
     ids = _ids(problem)
-    died, slow, bad = ids[0], ids[1], ids[2]
+    died, slow, bad, fake = ids
     fn = functools.partial(sweep_faults.faulty, marker_dir=str(tmp_path), crash_on=(died,), sleep_on=(slow,),
-                           raise_on=(bad,), times=99)  # fmt: skip
+                           raise_on=(bad,), times=99, real=False)  # fmt: skip
     out = tmp_path / "out"
     first = run_sweep(problem, out, weather=WEATHER_NC, jobs=2, quiet=True, task=fn)
     status = {r["id"]: r["status"] for r in first.records}
-    assert status == {died: "worker-died", slow: "timeout", bad: "error", ids[3]: "ok"}
+    assert status == {died: "worker-died", slow: "timeout", bad: "error", fake: "solver-failed"}
     again = run_sweep(problem, out, weather=WEATHER_NC, jobs=1, quiet=True)  # the same command, no faults
     assert again.ran == 2 and {r["id"]: r["status"] for r in again.records} == {**status, died: "ok", slow: "ok"}
     assert run_sweep(problem, out, weather=WEATHER_NC, jobs=1, quiet=True).ran == 0
     last = run_sweep(problem, out, weather=WEATHER_NC, jobs=1, quiet=True, retry_failed=True)
-    assert last.ran == 1 and {r["status"] for r in last.records} == {"ok"} and last.counts["succeeded"] == 4
+    assert last.ran == 2 and {r["status"] for r in last.records} == {"ok"} and last.counts["succeeded"] == 4
 
 
 @pytest.mark.slow
@@ -234,7 +236,7 @@ def _start_faulty_sweep(tmp_path, toml, out, config, jobs=2):
 def test_a_signal_stops_cleanly_and_resumes(tmp_path, sig, code):
     """Two starts solve, the others hang (so the signal always comes mid-sweep): the finished runs, a summary
     marked interrupted and the resume command; no worker outlives the sweep; re-running does the rest."""
-    toml = tiny_toml(tmp_path, ttt_hi=13.5, ttt_step=0.5, tk_step=1.0)  # 3 x 3 = 9 starts
+    toml = tiny_toml(tmp_path)  # 4 starts
     ids = _ids(load_problem(toml))
     out = tmp_path / "intr"
     proc, args = _start_faulty_sweep(tmp_path, toml, out, {"sleep_on": ids[2:]})
@@ -253,13 +255,13 @@ def test_a_signal_stops_cleanly_and_resumes(tmp_path, sig, code):
     kept = lines(out / "runs.jsonl")
     assert sorted(r["id"] for r in kept) == sorted(ids[:2])
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["interrupted"] and summary["counts"]["done"] == 2 and summary["counts"]["pending"] == 7
+    assert summary["interrupted"] and summary["counts"]["done"] == 2 and summary["counts"]["pending"] == 2
     _wait_for(lambda: not any(_alive(p) for p in workers), 10, "the workers to exit")
     assert _main([*args[:4], "-j", "1", "-q"]) == 0  # resume: only the rest runs
     recs = lines(out / "runs.jsonl")
     assert sorted(r["id"] for r in recs[:2]) == sorted(ids[:2]) and sorted(r["id"] for r in recs) == sorted(ids)
     summary = json.loads((out / "summary.json").read_text())
-    assert not summary["interrupted"] and summary["counts"]["done"] == 9
+    assert not summary["interrupted"] and summary["counts"]["done"] == 4
 
 
 @pytest.mark.slow
@@ -344,7 +346,7 @@ def test_dask_scheduler_closed_mid_sweep(tmp_path):
     finally:
         th.join(timeout=5)
         try:
-            cl.close(timeout=10)
+            cl.close(timeout=3)
         except TimeoutError:  # its scheduler is gone: closing the rest may not finish in time
             pass
     assert closer_done.is_set() and time.monotonic() - t0 < 120

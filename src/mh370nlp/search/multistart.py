@@ -212,7 +212,16 @@ def _stage(problem: Problem, starts: list[Start], base: dict, fn: Callable[[dict
         )
         for s in starts
     ]
-    return Stage("sweep", tasks, fn, float(sw.timeout_s), int(sw.retries), "start", "epsilon_km", RECORD_DEFAULTS)
+    return Stage(
+        name="sweep",
+        tasks=tasks,
+        fn=fn,
+        timeout_s=float(sw.timeout_s),
+        retries=int(sw.retries),
+        noun="start",
+        score="epsilon_km",
+        record_defaults=RECORD_DEFAULTS,
+    )
 
 
 def _task_base(problem: Problem, inputs: InputFiles, setup: str, in_process: bool) -> dict[str, Any]:

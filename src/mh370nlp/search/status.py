@@ -26,6 +26,6 @@ def is_final(record: dict, *, retry_failed: bool = False, has_payload: bool = Tr
     """Whether a resume keeps ``record`` (the latest of its task) instead of re-running the task: a success
     whose payload is at hand, or a permanent failure (unless ``retry_failed``).  Transient failures never."""
     status = record.get("status")
-    if status == OK or (status not in STATUSES and record.get("success")):
+    if status == OK:
         return bool(record.get("success")) and has_payload
     return status in PERMANENT_FAILURES and not retry_failed
