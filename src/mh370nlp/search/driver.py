@@ -317,12 +317,11 @@ def run_stage(
 
     def emit(a: Attempt, result: Result) -> None:
         rec, payload = _record(stage, a, result)
-        streams.write(rec, payload)
-        latest[a.task.id] = rec
+        latest[a.task.id] = streams.write(rec, payload)
         run.ran += 1
         progress.add(rec)
 
-    completed = False
+    completed = closed = False
     try:
         with streams.writing(), sigterm_interrupts():
             try:
@@ -336,7 +335,10 @@ def run_stage(
             except StopRun as exc:
                 run.stopped = exc
             finally:
+                closed = True  # (a second signal while closing still closes, at once)
                 _close(executor, cancel=not completed)
     finally:
+        if not closed:  # the streams could not be opened: the executor still needs closing
+            _close(executor, cancel=True)
         progress.close()
     return run

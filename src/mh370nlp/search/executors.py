@@ -147,14 +147,14 @@ class LocalPool:
             f.cancel()
 
     def _shutdown(self, cancel: bool) -> None:
-        pool, self.pool = self.pool, None
-        if pool is None:
+        if self.pool is None:
             return
         if cancel:
-            pool.stop()
+            self.pool.stop()  # pebble terminates the workers (SIGTERM, then SIGKILL)
         else:
-            pool.close()
-        pool.join()
+            self.pool.close()
+        self.pool.join()  # kept until joined: a second Ctrl-C during the join stops it again
+        self.pool = None
 
     def close(self, cancel: bool = False) -> None:
         self._shutdown(cancel)

@@ -212,11 +212,13 @@ class Streams:
                 w.close()
             self._writers = None
 
-    def write(self, record: dict, payload: Any = None) -> None:
-        """Append ``payload`` (if any), then ``record`` (both tagged with the id and the setup)."""
+    def write(self, record: dict, payload: Any = None) -> dict:
+        """Append ``payload`` (if any), then ``record`` (both tagged with the id and the setup); returns the
+        record as written."""
         assert self._writers is not None, "write() outside writing()"
         rec = {"id": record["id"], "setup": self.setup, **record}
         if payload is not None:  # the payload first: a record of a success promises its payload
             self._writers[1].write({"id": rec["id"], "setup": self.setup, self.payload_key: payload})
         self._writers[0].write(rec)
         self._records.append(rec)
+        return rec
