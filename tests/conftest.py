@@ -83,15 +83,17 @@ def write_sweep_folder(folder: Path, sols: list[dict], threshold_km: float = 25.
     import json
 
     from mh370nlp.results.documents import validate
-    from mh370nlp.search import sweep, tables
+    from mh370nlp.search import tables
+    from mh370nlp.search.summary import SUMMARY_KIND, SUMMARY_SCHEMA_VERSION
 
     summary = {
-        "schema_version": sweep.SUMMARY_SCHEMA_VERSION,
-        "kind": sweep.SUMMARY_KIND,
+        "schema_version": SUMMARY_SCHEMA_VERSION,
+        "kind": SUMMARY_KIND,
         "created_utc": "2024-01-01T00:00:00Z",
         "software": {"mh370nlp": "test"},
         "problem": {k: sols[0]["problem"][k] for k in ("name", "path", "sha256")},
         "weather": sols[0]["weather"],
+        "inputs": {k: {"path": f"/test/{k}", "sha256": "0" * 64} for k in ("problem", "weather", "handshakes")},
         "method": "nlp",
         "setup": "test",
         "boxes": [],
