@@ -141,3 +141,16 @@ def test_python_api_same_path_as_cli(tmp_path):
     cli = json.loads((tmp_path / "s.json").read_text())
     assert doc["epsilon_km"] == pytest.approx(cli["epsilon_km"], abs=1e-6)
     assert doc["parameters"]["tk_deg"] == pytest.approx(cli["parameters"]["tk_deg"], abs=1e-6)
+
+
+@pytest.mark.slow
+def test_quiet_solve_still_shows_clamp_warnings(tmp_path, capsys):
+    """north336 leaves the grid's 15 N edge: under -q the clamp warning still reaches stderr, and the solution keeps it."""
+    import json
+
+    out = tmp_path / "n.json"
+    assert main(["solve", str(ROOT / "problems" / "north336.toml"), "-q", "-o", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    assert "mh370nlp: warning: weather" in cap.err and "clamped" in cap.err
+    assert any("clamped" in w for w in json.loads(out.read_text())["warnings"])

@@ -11,9 +11,8 @@ The main entry points::
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
 from .core.errors import Mh370Error, SolveError  # noqa: E402
+from .core.version import __version__  # noqa: E402
 from .inputs.handshakes import load_handshakes  # noqa: E402
 from .inputs.problem import load_problem  # noqa: E402
 from .nlp.solver import Solver, solve  # noqa: E402

@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
 from ..core.timebase import parse_utc
+from ..core.version import __version__
 from ..results.documents import BFOLAT_KIND, document_text, write_document
 from ..results.io import json_safe
 from .budget import TAS2015_BUDGET_KM2_S

@@ -17,7 +17,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from ..inputs.problem import PARAMS, load_problem
     from ..inputs.start import parse_start
     from ..nlp.solver import Solver
-    from .solve import apply_overrides
+    from .solve import apply_overrides, show
 
     if args.output:
         check_output_path(args.output)
@@ -25,8 +25,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     params = parse_start(args.params, problem, option="--params", within_bounds=False, require_all=True)
     solver = Solver(problem, args.weather, fl_fixed=params["fl"])
     sol = solver.evaluate([params[k] for k in PARAMS])
-    if not args.quiet:
-        print(sol)
+    show(sol, args.quiet)
     if args.output:
         path = sol.write(args.output)
         if not args.quiet:

@@ -12,8 +12,8 @@ import argparse
 import sys
 import warnings
 
-from .. import __version__
 from ..core.errors import Mh370Error, SolveError
+from ..core.version import __version__
 from .arcs import add_arcs_parser
 from .bfolat import add_bfolat_parser
 from .evaluate import add_evaluate_parser

@@ -7,6 +7,7 @@ The output path is checked before the problem is even read, so a bad ``-o`` fail
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import replace
 
 from ..core.errors import Mh370Error, SolveError
@@ -44,14 +45,23 @@ def _solve(args, problem):
     grid = open_weather(wpath, method=problem.weather_method, out_of_domain=problem.weather_out_of_domain)
     solver = Solver(problem, grid, fl_fixed=None if problem.bounds["fl"].free else start["fl"])
     sol = solver.solve(start)
-    if not args.quiet:
-        print(sol)
+    show(sol, args.quiet)
     if not sol.success:
         raise SolveError(
             f"IPOPT {sol.solver['status']} after {sol.solver['iterations']} iterations; no solution written"
             + _hint(problem, sol)
         )
     return sol
+
+
+def show(sol, quiet: bool) -> None:
+    """The solution's summary on stdout; under ``-q`` only its warnings (weather clamped at the grid's edge, ...),
+    on stderr: a result computed on clamped weather is never reported silently."""
+    if not quiet:
+        print(sol)
+        return
+    for w in sol.warnings:
+        print(f"mh370nlp: warning: {w}", file=sys.stderr)
 
 
 def cmd_solve(args: argparse.Namespace) -> int:

@@ -122,11 +122,6 @@ class Handshake:
         """``HH:MM:SS.fff`` UTC clock time."""
         return self.time_utc[11:23]
 
-    @property
-    def is_call_mean(self) -> bool:
-        """True for a voice-call BFO mean (C channel, several bursts)."""
-        return self.channel == "C" and self.n_bursts > 1
-
 
 def _fmt(value: float | None, digits: int = 0) -> str:
     return "-" if value is None else f"{value:.{digits}f}"

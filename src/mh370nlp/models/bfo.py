@@ -16,7 +16,7 @@ Positions are ECEF (m), velocities m/s, times s after 2014-03-07T00:00Z.  Every 
 from __future__ import annotations
 
 import csv
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 
@@ -137,11 +137,6 @@ class BfoTerms:
             + self.sat_afc_hz
             + self.bias_hz
         )
-
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        d["total_hz"] = self.total_hz
-        return d
 
 
 def bfo_terms(

@@ -54,11 +54,6 @@ from .atmosphere import (
 )
 from .geodesy import rhumb_rates
 
-STATE_NAMES = ("lat_deg", "lon_deg", "track_deg", "fuel_t")
-PARAM_NAMES = ("ttt_min", "tk_deg", "speed", "fl")
-GLIDE_STATE_NAMES = ("lat_deg", "lon_deg", "h_m", "dist_m")
-GLIDE_DESCENTS = ("paper", "best-glide")
-
 
 @dataclass(frozen=True)
 class FlightModel:

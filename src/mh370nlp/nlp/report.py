@@ -15,10 +15,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .. import __version__
 from ..core.constants import FT_M, KT_M_S
 from ..core.errors import WeatherDomainError
 from ..core.timebase import format_utc
+from ..core.version import __version__
 from ..models import bfo, bto, geodesy
 from ..models.aircraft import isa_density_kg_m3
 from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl, isa_temperature_k, speed_of_sound_m_s

@@ -73,7 +73,6 @@ class _ChunkWeather:
         self.n = n
         self.left = np.zeros(n, dtype=bool)
         self.seconds = 0.0
-        self.calls = 0
         self.p_hpa = float(p_hpa)
         self.fast = mode == "fast" and weather.method == "linear"
         if self.fast:
@@ -109,7 +108,6 @@ class _ChunkWeather:
                 warnings.simplefilter("ignore")
                 u, v, tk = self.clamp.uvt(t_s, p_hpa, lat, lon)
         self.seconds += time.perf_counter() - t0
-        self.calls += 1
         return u, v, tk
 
     def flag(self, *coords) -> None:
@@ -344,8 +342,10 @@ class GridResult:
     # ---------------------------------------------------------------------------------- files
     def to_npz(self, path: str | Path) -> Path:
         """Write the result (compressed NumPy archive; no pickles)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        import io
+
+        from ..results.io import atomic_write_bytes
+
         arrays = {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
         if self.axes is not None:
             arrays.update({f"axis_{k}": np.asarray(v, dtype=float) for k, v in self.axes.items()})
@@ -355,10 +355,10 @@ class GridResult:
             "speed_key": self.speed_key,
             "grid": self.axes is not None,
         }
-        with path.open("wb") as fh:
-            np.savez_compressed(fh, arc_names=np.array(self.arc_names, dtype=str), meta=np.array(json.dumps(meta)),
-                                **arrays)  # fmt: skip
-        return path
+        buf = io.BytesIO()
+        np.savez_compressed(buf, arc_names=np.array(self.arc_names, dtype=str), meta=np.array(json.dumps(meta)),
+                            **arrays)  # fmt: skip
+        return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
     def from_npz(cls, path: str | Path) -> GridResult:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import Mh370Error
+from ..results.io import make_output_folder
 from .status import STATUSES, is_final
 
 LOCK_FILE = ".lock"
@@ -50,7 +51,7 @@ class FolderLock:
         import fcntl
 
         self.created = not self.folder.exists()
-        self.folder.mkdir(parents=True, exist_ok=True)
+        make_output_folder(self.folder)  # one line for a folder that is a file, lies under one, or is read-only
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
+from ..core.version import __version__
 from ..inputs.problem import Problem
 from ..results.documents import SWEEP_KIND, write_document
 from . import tables
