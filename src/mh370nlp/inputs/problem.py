@@ -167,6 +167,34 @@ def _read_text(path: Path) -> tuple[bytes, str]:
     return raw, text
 
 
+def read_problem_text(path: str | Path) -> str:
+    """The text of a problem file, with the checks of :func:`load_problem` on the file itself."""
+    return _read_text(Path(path))[1]
+
+
+_PATH_KEYS = {"weather": "path", "observations": "handshakes"}  # the keys that hold paths relative to the file
+
+
+def rebase_problem_paths(text: str, old_dir: str | Path, new_dir: str | Path) -> str:
+    """The text of a problem file moved from ``old_dir`` to ``new_dir``: its relative paths (``weather.path``,
+    ``observations.handshakes``) rewritten so that they still name the same files."""
+    import re
+
+    section = ""
+    out = []
+    for line in text.splitlines():
+        m = re.match(r"^\s*\[([^\]]+)\]", line)
+        if m:
+            section = m.group(1).strip()
+        key = _PATH_KEYS.get(section)
+        m = re.match(rf'^(\s*{key}\s*=\s*")([^"]*)(".*)$', line) if key else None
+        if m and m.group(2) and not os.path.isabs(m.group(2)):
+            target = (Path(old_dir) / m.group(2)).resolve()
+            line = f"{m.group(1)}{os.path.relpath(target, Path(new_dir).resolve())}{m.group(3)}"
+        out.append(line)
+    return "\n".join(out) + ("\n" if text.endswith("\n") else "")
+
+
 def _file_model(path: Path, text: str) -> ProblemFile:
     try:
         doc = tomllib.loads(text)

@@ -34,6 +34,7 @@ from .solver import FitSetup, open_problem_weather
 # the numeric [aircraft] keys a calibration may fit
 CALIBRATABLE = tuple(f.name for f in fields(Aircraft) if f.type in ("float", float))
 EXTEND_S = 3600.0  # past t7: fuel left for up to an hour is found
+OUTLASTS_S = 1e4  # the residual of a row whose fuel outlasts the extension
 
 
 class CalibrationError(Mh370Error):
@@ -129,7 +130,8 @@ class FuelErrorModel:
         return out.reshape(4, len(self.rows), -1).transpose(1, 0, 2)  # the rows are consecutive column blocks
 
     def fuel_error_s(self, theta) -> np.ndarray:
-        """Exhaustion time minus t7 (s) of every row (NaN when the fuel lasts beyond the extension)."""
+        """Exhaustion time minus t7 (s) of every row (NaN when the fuel lasts beyond the extension): where the fuel
+        crosses zero between nodes k-1 and k, t = t_{k-1} + dt a / (a - b), a and b the fuel at the two nodes."""
         fuel = self.nodes(theta)[:, 3, :]
         out = np.full(len(self.rows), np.nan)
         for i, f in enumerate(fuel):
@@ -213,16 +215,21 @@ def calibrate(problem: Problem, rows: CalibrationRows, keys: tuple[str, ...], we
 
     def residual(z):
         r = model.fuel_error_s(z * scale) - rows.fuel_error_s
-        return np.where(np.isfinite(r), r, 1e4)  # a row whose fuel outlasts the extension is far off
+        return np.where(np.isfinite(r), r, OUTLASTS_S)  # a row whose fuel outlasts the extension is far off
 
     r0 = residual(theta0 / scale)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        # 2-point differences: cheaper here than CasADi's forward sensitivities through 2 500 mapped RK4 steps
         fit = least_squares(residual, theta0 / scale, method="trf", x_scale="jac", diff_step=1e-6, xtol=1e-10,
-                            ftol=1e-10, max_nfev=200)  # fmt: skip
+                            ftol=1e-10, max_nfev=100)  # fmt: skip
     if not fit.success or fit.status <= 0 or not np.all(np.isfinite(fit.x)):
         raise CalibrationError(f"the fit of {', '.join(keys)} did not converge: {fit.message}")
     theta = fit.x * scale
+    if np.any(np.abs(fit.fun) >= OUTLASTS_S):
+        far = [lab for lab, r in zip(rows.labels, fit.fun, strict=True) if abs(r) >= OUTLASTS_S]
+        raise CalibrationError(f"the fit of {', '.join(keys)} did not converge: the fuel of row(s) {', '.join(far)} "
+                               f"lasts more than {EXTEND_S / 3600:g} h past t7")  # fmt: skip
     try:
         Aircraft(**{**{f.name: getattr(problem.aircraft, f.name) for f in fields(Aircraft)},
                     **dict(zip(keys, theta, strict=True))})  # fmt: skip

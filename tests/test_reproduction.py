@@ -1,0 +1,156 @@
+"""The optimal-search paper's model (issue 10): the forward evaluation, the calibration of the aircraft against
+published fuel errors, the fuel error's sign and base, and the glide that ends at the sea."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from mh370nlp.cli.main import main
+from mh370nlp.inputs.problem import PARAMS, load_problem
+from mh370nlp.nlp.calibrate import FuelErrorModel, calibrated_problem_text, read_rows
+from mh370nlp.nlp.solver import Solver
+from mh370nlp.results.documents import read_document
+
+from .conftest import RAW, ROOT
+
+PLETER = ROOT / "problems" / "pleter2016.toml"
+TABLE7 = RAW / "pleter-2016-jnav" / "table7_odd_solutions.csv"
+ROW29 = {"ttt_min": 13.4167, "tk_deg": 187.0, "speed": 0.86, "fl": 400.0}  # the paper's solution 29
+
+
+def _one_error_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mh370nlp: error: ") and "Traceback" not in err, err
+    return lines[0]
+
+
+# ---------------------------------------------------------------------------------------- evaluate
+def test_evaluate_writes_a_solution_of_the_forward_model(tmp_path, capsys):
+    out = tmp_path / "row29.json"
+    args = ["evaluate", str(PLETER), "--params", "ttt=13.4167,tk=187,mach=0.86,fl=400", "--fuel", "off", "-q"]
+    assert main([*args, "-o", str(out)]) == 0
+    doc = read_document(out)
+    assert doc["solver"]["status"] == "evaluated" and doc["solver"]["iterations"] == 0
+    p = doc["parameters"]
+    assert (p["ttt_min"], p["tk_deg"], p["mach"], p["fl"]) == (13.4167, 187.0, 0.86, 400.0)
+    # the same numbers as the Python API's forward evaluation
+    problem = load_problem(PLETER)
+    sol = Solver(problem, fl_fixed=400.0).evaluate([ROW29[k] for k in PARAMS])
+    assert doc["epsilon_km"] == pytest.approx(sol.epsilon_km, rel=1e-12)
+    assert doc["fuel"]["fuel_error_s"] == pytest.approx(sol.fuel["fuel_error_s"], rel=1e-9)
+    assert doc["end_point"]["alt_ft"] == 0.0
+
+
+def test_evaluate_needs_all_four_parameters(tmp_path, capsys):
+    out = tmp_path / "x.json"
+    assert main(["evaluate", str(PLETER), "--params", "ttt=13,tk=187,mach=0.86", "-o", str(out)]) == 2
+    assert "--params" in _one_error_line(capsys.readouterr().err) and not out.exists()
+
+
+# --------------------------------------------------------------------------------------- fuel error
+def test_fuel_error_sign_and_base():
+    """The fuel error is exhaustion minus t7 (negative: dry before t7), in % of t_A (17:07:49) -> t7."""
+    problem = load_problem(PLETER)
+    for ttt, tk, mach, fl in ((13.0, 187.0, 0.84, 340.0), (15.0, 186.0, 0.88, 430.0)):
+        sol = Solver(problem, fl_fixed=fl).evaluate([ttt, tk, mach, fl])
+        assert sol.success
+        f = sol.fuel
+        assert f["fuel_error_base_s"] == pytest.approx(25_900.4, abs=0.1)
+        assert f["fuel_error_pct"] == pytest.approx(100.0 * f["fuel_error_s"] / f["fuel_error_base_s"], rel=1e-12)
+        assert np.sign(f["fuel_error_s"]) == np.sign(f["fuel_at_t7_kg"])  # fuel left at t7 <=> exhaustion after
+        assert f["fuel_confirmed"] == (abs(f["fuel_error_pct"]) <= 1.0)
+
+
+# ---------------------------------------------------------------------------------------- the glide
+@pytest.mark.parametrize("descent", ["paper", "best-glide"])
+def test_glide_ends_at_the_sea(descent):
+    from dataclasses import replace
+
+    problem = replace(load_problem(PLETER), glide_descent=descent, fuel_constraint="off")
+    sol = Solver(problem, fl_fixed=390.0).evaluate([12.0, 188.0, 0.84, 390.0])
+    e = sol.end_point
+    assert e["alt_ft"] == 0.0 and e["glide_descent"] == descent and e["glide_distance_km"] > 50.0
+    h7_m = 390 * 30.48
+    if descent == "paper":
+        assert e["glide_duration_s"] == pytest.approx(540.0)
+    else:  # best glide: sink TAS / (L/D)max, about 20: some 20-25 min from FL390
+        ld = problem.aircraft.best_glide_ratio()
+        assert 18.0 < ld < 23.0
+        assert 900.0 < e["glide_duration_s"] < 2000.0
+        # the distance flown in the air over the height lost is the glide ratio (winds add or take some)
+        assert 0.6 * ld < e["glide_distance_km"] * 1000.0 / h7_m < 1.4 * ld
+    # the locus E* uses the same descent: every glide ends at the sea
+    assert all(g["alt_ft"] == 0.0 for g in sol.glide_locus)
+    if descent == "paper":
+        assert all(g["glide_duration_s"] == pytest.approx(540.0) for g in sol.glide_locus)
+
+
+# --------------------------------------------------------------------------------------- calibrate
+def _rows_csv(path, rows, errors):
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["solution", "ttt_min", "tk_deg", "mach", "fl", "fuel_error_s"])
+        for i, (p, e) in enumerate(zip(rows, errors, strict=True)):
+            w.writerow([i + 1, *p, f"{e:.6f}"])
+    return path
+
+
+@pytest.mark.slow
+def test_calibrate_recovers_a_known_aircraft(tmp_path, capsys):
+    """Twin experiment: fuel errors synthesised with C_D0 = 0.016 and K2 = 0.038 are fitted back from the paper's
+    coefficients (0.013, 0.047) through the command line, and the written problem carries them."""
+    from dataclasses import replace
+
+    problem = replace(load_problem(PLETER), aircraft=replace(load_problem(PLETER).aircraft, cd0=0.013, k2=0.047))
+    params = [[7.1667, 191.0, 0.87, 380.0], [10.8333, 189.0, 0.84, 340.0], [12.6667, 187.0, 0.87, 430.0],
+              [13.4167, 187.0, 0.86, 400.0], [14.9167, 186.0, 0.86, 410.0]]  # fmt: skip
+    probe = _rows_csv(tmp_path / "probe.csv", params, [0.0] * len(params))
+    truth = FuelErrorModel(problem, Solver(problem).weather, read_rows(probe, problem), ("cd0", "k2"))
+    errors = truth.fuel_error_s([0.016, 0.038])
+    assert np.all(np.isfinite(errors))
+    src = tmp_path / "p.toml"
+    src.write_text(PLETER.read_text().replace('path = "../data/', f'path = "{ROOT}/data/'))
+    out = tmp_path / "sub" / "calibrated.toml"
+    assert main(["calibrate", str(src), "--against", str(_rows_csv(tmp_path / "t.csv", params, errors)),
+                 "--fit", "cd0,k2", "-o", str(out)]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    assert "fitted cd0, k2" in printed and "RMS" in printed and f"wrote {out}" in printed
+    cal = load_problem(out)
+    assert cal.aircraft.cd0 == pytest.approx(0.016, rel=1e-4) and cal.aircraft.k2 == pytest.approx(0.038, rel=1e-4)
+    assert "# fitted cd0, k2" in out.read_text()
+
+
+def test_calibrated_text_keeps_the_file_and_rewrites_the_section():
+    from mh370nlp.nlp.calibrate import CalibrationResult
+
+    rows = read_rows(TABLE7, load_problem(PLETER))
+    res = CalibrationResult(("cd0",), {"cd0": 0.013}, {"cd0": 0.0159}, np.ones(len(rows)), np.zeros(len(rows)),
+                            rows.fuel_error_s, rows, "ok", 3)  # fmt: skip
+    text = "name = 'x'\n[aircraft]\ncd0 = 0.013  # paper Table 5\nk2 = 0.047\n[solver]\nmax_iter = 10\n"
+    new = calibrated_problem_text(text, res)
+    assert "cd0 = 0.0159  # paper Table 5" in new and "k2 = 0.047" in new and "[solver]\nmax_iter = 10" in new
+    assert new.count("# fitted cd0") == 1
+    assert calibrated_problem_text(new, res).count("# fitted cd0") == 1  # a second calibration replaces the note
+    assert "[aircraft]" in calibrated_problem_text("name = 'x'\n", res)
+
+
+@pytest.mark.parametrize(
+    "case, fault",
+    [("unknown-key", "--fit: unknown key"), ("no-column", "fuel_error_s"), ("no-convergence", "did not converge")],
+)
+def test_calibrate_bad_input_is_one_line(tmp_path, capsys, case, fault):
+    out = tmp_path / "new.toml"
+    csv_path, fit = TABLE7, "cd0"
+    if case == "unknown-key":
+        fit = "cd0,wingspan_m"
+    elif case == "no-column":
+        csv_path = tmp_path / "t.csv"
+        csv_path.write_text("ttt_min,tk_deg,mach,fl\n10,188,0.84,390\n")
+    else:  # fuel lasting more than the hour the model looks past t7: no value of C_D0 fits it
+        csv_path = _rows_csv(tmp_path / "t.csv", [[10.0, 188.0, 0.84, 390.0]], [50_000.0])
+    assert main(["calibrate", str(PLETER), "--against", str(csv_path), "--fit", fit, "-o", str(out)]) == 2
+    assert fault in _one_error_line(capsys.readouterr().err)
+    assert not out.exists()
