@@ -145,7 +145,7 @@ def test_python_api_same_path_as_cli(tmp_path):
 
 @pytest.mark.slow
 def test_quiet_solve_still_shows_clamp_warnings(tmp_path, capsys):
-    """north336 leaves the grid's 15 N edge: under -q the clamp warning still reaches stderr, and the solution keeps it."""
+    """north336 leaves the grid's 15 N edge: under -q the clamp warning still reaches stderr; the solution keeps it."""
     import json
 
     out = tmp_path / "n.json"
