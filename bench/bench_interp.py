@@ -1,4 +1,4 @@
-"""Benchmark: CasADi's linear interpolant against the weather kernel (:mod:`mh370nlp.weather.kernel`).
+"""Benchmark: CasADi's linear interpolant against the weather kernel (:mod:`mh370nlp.core.multilinear`).
 
 Run:  .venv/bin/python bench/bench_interp.py [--quick]
 

@@ -45,7 +45,8 @@ def tiny_problem(**sweep_changes):
 def tiny_toml(folder, ttt_hi=13.5, ttt_step=1.0, tk_step=2.0, timeout_s=300.0, weather=WEATHER_NC, extra=""):
     """The same problem as a file (for the command line); ``extra`` is appended to [observations]."""
     text = PLETER.read_text().split("# mh370nlp sweep:")[0]
-    text = text.replace('constraint = "soft"', 'constraint = "off"')
+    text = text.replace('constraint = "hard"', 'constraint = "off"')
+    assert 'constraint = "off"' in text
     text = text.replace('path = "../data/weather/gdas1_20140307T18_20140308T03.nc"', f'path = "{weather}"')
     if extra:
         text = text.replace("[observations]\n", f"[observations]\n{extra}\n", 1)

@@ -120,10 +120,11 @@ def test_solve_example_writes_valid_json(tmp_path):
 @pytest.mark.slow
 def test_infeasible_solve_reports_status_and_writes_nothing(tmp_path):
     out = tmp_path / "solution.json"
-    r = run("solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=400,mach=0.87", "--fuel", "hard",
+    # above FL410 the paper's aircraft has fuel left at t7 even at M0.90: found before IPOPT runs
+    r = run("solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=430,mach=0.87", "--fuel", "hard",
             "-o", str(out))  # fmt: skip
     assert r.returncode == 3
-    assert "Infeasible" in r.stderr and "no solution written" in r.stderr
+    assert "out of reach" in r.stderr and "kg are left" in r.stderr and "Traceback" not in r.stderr
     assert not out.exists()
 
 

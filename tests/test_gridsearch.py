@@ -95,7 +95,7 @@ def test_fast_weather_lookup_equals_uvt(grid):
 # ------------------------------------------------------------------------------ (b) against the NLP
 def _nlp_epsilon(solver, params):
     """The NLP's forward simulation of ``params`` and its arc distances, through the foundation's function."""
-    X = solver.nlp.simulate(params)
+    X = solver.nlp.simulate(params)[0]
     h = fl_to_m(params[3])
     prob = solver.problem
     d = [

@@ -111,7 +111,7 @@ def test_d_twin_experiment(problem, grid, tmp_path):
     """Synthesise the six BTOs from a known trajectory of the forward model, then recover its parameters."""
     truth = {"ttt_min": 11.0, "tk_deg": 186.0, "speed": 0.825, "fl": 390.0}
     solver0 = Solver(problem, grid, fl_fixed=390.0)
-    X = solver0.nlp.simulate([truth[k] for k in ("ttt_min", "tk_deg", "speed", "fl")])
+    X = solver0.nlp.simulate([truth[k] for k in ("ttt_min", "tk_deg", "speed", "fl")])[0]
     h = 390 * 100 * 0.3048
     synth = {}
     for o, k in zip(solver0.setup.observations, solver0.setup.time_grid.obs_node, strict=True):

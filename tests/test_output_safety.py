@@ -135,7 +135,7 @@ def test_a_failed_solve_removes_the_earlier_output(tmp_path, capsys):
     out = tmp_path / "solution.json"
     earlier = {"kind": "mh370nlp.solution", "note": "from an earlier run"}
     out.write_text(json.dumps(earlier))
-    argv = ["solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=400,mach=0.87", "--fuel", "hard",
+    argv = ["solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=430,mach=0.87", "--fuel", "hard",
             "-q", "-o", str(out)]  # fmt: skip
     cwd = os.getcwd()
     os.chdir(ROOT)
@@ -145,7 +145,7 @@ def test_a_failed_solve_removes_the_earlier_output(tmp_path, capsys):
         os.chdir(cwd)
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 2, err
-    assert err[0].startswith("mh370nlp: solve failed: IPOPT Infeasible") and "no solution written" in err[0]
+    assert err[0].startswith("mh370nlp: solve failed: fuel exhaustion") and "out of reach" in err[0]
     assert err[1] == f"mh370nlp: removed the earlier {out}: it is not this problem's solution"
     assert not out.exists()
 

@@ -1,4 +1,4 @@
-"""The multilinear weather kernel (mh370nlp.weather.kernel) in NumPy and CasADi, and its partial evaluation.
+"""The multilinear weather kernel (mh370nlp.core.multilinear) in NumPy and CasADi, and its partial evaluation.
 
 Independent references: scipy's ``RegularGridInterpolator`` and ``xarray.Dataset.interp`` for values; CasADi's
 own ``ca.interpolant(..., "linear")`` (built here, clamped as the grid clamps) and central finite differences
@@ -15,8 +15,8 @@ import pytest
 import xarray as xr
 from scipy.interpolate import RegularGridInterpolator
 
+from mh370nlp.core.multilinear import MultilinearKernel
 from mh370nlp.weather import WeatherGrid, open_weather
-from mh370nlp.weather.kernel import MultilinearKernel
 
 VALUE_TOL = 1e-10
 JAC_TOL = 1e-8

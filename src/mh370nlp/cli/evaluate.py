@@ -14,7 +14,7 @@ from ..results.io import check_output_path
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from ..inputs.problem import PARAMS, load_problem
+    from ..inputs.problem import load_problem
     from ..inputs.start import parse_start
     from ..nlp.solver import Solver
     from .solve import apply_overrides, show
@@ -24,7 +24,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     problem = apply_overrides(load_problem(args.problem), args)
     params = parse_start(args.params, problem, option="--params", within_bounds=False, require_all=True)
     solver = Solver(problem, args.weather, fl_fixed=params["fl"])
-    sol = solver.evaluate([params[k] for k in PARAMS])
+    sol = solver.evaluate([params[k] for k in problem.param_names])
     show(sol, args.quiet)
     if args.output:
         path = sol.write(args.output)

@@ -14,9 +14,9 @@ for a fault found above the key it concerns, the key's dotted path below the fai
 
 import dataclasses
 import math
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, create_model, model_validator
 
 from ..core.constants import BFO_BIAS_HZ, BTO_BIAS_US, T7_S
 from ..core.timebase import format_clock, parse_utc
@@ -46,9 +46,24 @@ PARAMETERS: dict[str, tuple[str, str, dict[str, float]]] = {
                "it to the right", {"ge": -360.0, "le": 720.0}),
     "mach": ("-", "cruise Mach number (cruise.speed = \"mach\"); subsonic", {"gt": 0.0, "lt": 1.0}),
     "tas_kt": ("kt", "cruise true airspeed (cruise.speed = \"tas\")", {"gt": 0.0, "le": 700.0}),
+    "cas_kt": ("kt", "cruise calibrated airspeed (cruise.speed = \"cas\")", {"gt": 0.0, "le": 500.0}),
     "fl": ("FL", "cruise flight level, hundreds of ft", {"ge": 0.0, "le": 500.0}),
 }  # fmt: skip
-SPEED_KEYS = {"mach": "mach", "tas": "tas_kt"}  # cruise.speed -> the speed parameter's key
+# the decision variables of some hypotheses only: a speed that changes once, LNAV direct to a waypoint
+EXTRA_PARAMETERS: dict[str, tuple[str, str, dict[str, float]]] = {
+    "mach2": ("-", "Mach after the speed change (cruise.speed_change)", {"gt": 0.0, "lt": 1.0}),
+    "tas2_kt": ("kt", "true airspeed after the speed change (cruise.speed_change)", {"gt": 0.0, "le": 700.0}),
+    "cas2_kt": ("kt", "calibrated airspeed after the speed change (cruise.speed_change)", {"gt": 0.0, "le": 500.0}),
+    "speed_change_min": ("min", "time of the speed change after start.time_utc", {"ge": 0.0, "le": 720.0}),
+    "wp_lat_deg": ("deg", "latitude of the direct-to waypoint (cruise.waypoint), a decision variable",
+                   {"ge": -90.0, "le": 90.0}),
+    "wp_lon_deg": ("deg", "longitude of the direct-to waypoint (cruise.waypoint), a decision variable",
+                   {"ge": -360.0, "le": 360.0}),
+}  # fmt: skip
+SPEED_KEYS = {"mach": "mach", "tas": "tas_kt", "cas": "cas_kt"}  # cruise.speed -> the speed parameter's key
+SPEED2_KEYS = {"mach": "mach2", "tas": "tas2_kt", "cas": "cas2_kt"}  # ... and after a speed change
+NAVIGATIONS = ("constant-track", "great-circle", "constant-heading", "constant-magnetic-heading",
+               "constant-magnetic-track")  # fmt: skip
 
 
 class _Bound(Table):
@@ -81,7 +96,7 @@ class _Axis(Table):
 
 def _per_parameter(kind: str, key: str):
     """The table ``Bound_<key>`` ({lower, upper, free, start}) or ``Axis_<key>`` ({lower, upper, step})."""
-    unit, desc, lim = PARAMETERS[key]
+    unit, desc, lim = {**PARAMETERS, **EXTRA_PARAMETERS}[key]
     value = number(unit, desc, **lim)
     if kind == "Bound":
         base, doc = _Bound, f"Bounds of {key}: lower <= start <= upper; free = false holds it fixed."
@@ -95,7 +110,7 @@ def _per_parameter(kind: str, key: str):
     return create_model(f"{kind}_{key}", __base__=base, __doc__=doc, lower=(value, ...), upper=(value, ...), **extra)
 
 
-BOUNDS = {k: _per_parameter("Bound", k) for k in PARAMETERS}
+BOUNDS = {k: _per_parameter("Bound", k) for k in (*PARAMETERS, *EXTRA_PARAMETERS)}
 AXES = {k: _per_parameter("Axis", k) for k in PARAMETERS}
 
 
@@ -109,11 +124,15 @@ def _optional_per_parameter(name: str, doc: str, models: dict, required=()) -> t
 
 
 Parameters = _optional_per_parameter(
-    "Parameters", "[parameters]: the decision variables of the NLP and their bounds (give mach or tas_kt, as "
-    "cruise.speed says; fl defaults to cruise.fl held fixed).", BOUNDS, required=("ttt_min", "tk_deg"))  # fmt: skip
+    "Parameters", "[parameters]: the decision variables of the NLP and their bounds (give mach, tas_kt or cas_kt, "
+    "as cruise.speed says; fl defaults to cruise.fl held fixed; the speed after a change and its time with "
+    "cruise.speed_change; wp_lat_deg and wp_lon_deg to make a direct-to waypoint free).", BOUNDS,
+    required=("ttt_min", "tk_deg"))  # fmt: skip
 Box = _optional_per_parameter("Box", "A search box or a start box: one axis per parameter.", AXES)
 SweepBounds = _optional_per_parameter(
-    "SweepBounds", "[sweep] bounds: NLP bounds of the sweep over those of [parameters].", BOUNDS
+    "SweepBounds",
+    "[sweep] bounds: NLP bounds of the sweep over those of [parameters].",
+    {k: BOUNDS[k] for k in PARAMETERS},
 )
 
 
@@ -135,11 +154,25 @@ class Turn(Table):
     roll_out_deg: number("deg", "smoothing of the roll-out onto the track (tanh width)", gt=0.0, le=90.0) = 10.0
 
 
-class Cruise(Table):
-    """[cruise]: navigation and speed modes, and the flight level when it is held fixed."""
+class Waypoint(Table):
+    """A waypoint of LNAV's direct-to (cruise.navigation = "great-circle")."""
 
-    navigation: Literal["constant-track"] = Field("constant-track", description="rhumb line under track hold")
-    speed: Literal["mach", "tas"] = Field("mach", description="held constant: Mach, or true airspeed")
+    lat_deg: number("deg", "latitude, north positive", ge=-90.0, le=90.0)
+    lon_deg: number("deg", "longitude, east positive", ge=-360.0, le=360.0)
+
+
+class Cruise(Table):
+    """[cruise]: the lateral and speed modes after the turn, and the flight level when it is held fixed."""
+
+    navigation: Literal[NAVIGATIONS] = Field(
+        "constant-track", description="constant-track (rhumb line, crosswind corrected), great-circle (LNAV: on the "
+        "initial course tk_deg, or direct to cruise.waypoint), constant-heading (no crosswind correction), "
+        "constant-magnetic-heading or constant-magnetic-track (tk_deg magnetic, WMM2010 declination)"
+    )  # fmt: skip
+    speed: Literal["mach", "tas", "cas"] = Field("mach", description="held constant: Mach, true or calibrated airspeed")
+    speed_change: bool = Field(False, description="the speed changes once, at parameters.speed_change_min")
+    waypoint: Waypoint | None = Field(None, description="great-circle direct to this waypoint (its start when "
+                                      "parameters.wp_lat_deg/wp_lon_deg make it a decision variable)")  # fmt: skip
     fl: number("FL", "flight level when fl is held fixed, hundreds of ft", ge=0.0, le=500.0)
 
 
@@ -163,11 +196,33 @@ def _clock(t_s: float) -> str:
     return format_clock(t_s)
 
 
-class Fuel(Table):
-    """[fuel]: fuel exhaustion at the 7th arc, and the paper's fuel count up to the radar fix (METHOD.md 7)."""
+EXHAUSTION_WINDOW_UTC = ("00:11:00", "00:19:29.416")  # exhaustion = "free": after arc 6, no later than t7
 
+
+def _exhaustion(text: str) -> str:
+    if text in ("t7", "free"):
+        return text
+    try:
+        t = parse_utc(text)
+    except ValueError:
+        raise fault(f'{text!r} is not "t7", "free" or a UTC time like "00:17:30"') from None
+    lo, hi = (parse_utc(x) for x in EXHAUSTION_WINDOW_UTC)
+    if not lo <= t <= hi:
+        window = "-".join(EXHAUSTION_WINDOW_UTC)
+        raise fault(f"{format_clock(t)} UTC outside {window} (after arc 6, no later than the 7th arc)")
+    return text
+
+
+class Fuel(Table):
+    """[fuel]: when the fuel ran out, and the paper's fuel count up to the radar fix (METHOD.md 7)."""
+
+    exhaustion: Annotated[str, AfterValidator(_exhaustion)] = Field(
+        "t7", description='when the engines stop: "t7" (00:19:29, the paper\'s), a UTC time such as "00:17:30", or '
+        f'"free" (a decision variable in {EXHAUSTION_WINDOW_UTC[0]}-{EXHAUSTION_WINDOW_UTC[1]}); the aircraft then '
+        "descends unpowered through the 7th arc"
+    )  # fmt: skip
     constraint: Literal["hard", "soft", "off"] = Field(
-        "hard", description="exhaustion at t7: an equality, a weighted term, or only reported"
+        "hard", description="fuel exhausted at that time: an equality, a weighted term, or only reported"
     )
     soft_weight_per_t2: number(
         "km^2/t^2", "weight of (fuel at t7 in t)^2 in the objective when soft", ge=0.0, le=1e6
@@ -343,6 +398,7 @@ class ProblemFile(Table):
         """The checks across sections, in the order of the file."""
         self._check_times()
         self._check_speed_keys()
+        self._check_modes()
         bounds = self.parameter_bounds()
         lo, hi, free = bounds["fl"]
         if free and not lo <= self.cruise.fl <= hi:
@@ -375,21 +431,40 @@ class ProblemFile(Table):
             raise fault(f"the glide ends at {format_clock(t_end)} UTC, past the {eph.name} ephemeris "
                         f"({format_clock(eph.t_max_s)})", "glide.duration_min")  # fmt: skip
 
+    def _check_modes(self) -> None:
+        c, par = self.cruise, self.parameters
+        if c.waypoint is not None and c.navigation != "great-circle":
+            raise fault(f'a waypoint needs navigation = "great-circle", not {c.navigation!r}', "cruise.waypoint")
+        for k in ("wp_lat_deg", "wp_lon_deg"):
+            if getattr(par, k) is not None and c.waypoint is None:
+                raise fault("a free waypoint needs cruise.waypoint (its start)", f"parameters.{k}")
+        key2 = SPEED2_KEYS[c.speed]
+        for k in SPEED2_KEYS.values():
+            if getattr(par, k) is not None and (k != key2 or not c.speed_change):
+                raise fault(f"only with cruise.speed_change = true and cruise.speed = {c.speed!r} ({key2})",
+                            f"parameters.{k}")  # fmt: skip
+        if par.speed_change_min is not None and not c.speed_change:
+            raise fault("only with cruise.speed_change = true", "parameters.speed_change_min")
+        if c.speed_change:
+            for k in (key2, "speed_change_min"):
+                if getattr(par, k) is None:
+                    raise fault("missing (required with cruise.speed_change = true)", f"parameters.{k}")
+
     def _check_speed_keys(self) -> None:
         key, mode = self.speed_key, self.cruise.speed
-        other = "tas_kt" if key == "mach" else "mach"
         if getattr(self.parameters, key) is None:
             raise fault(f"missing (required with cruise.speed = {mode!r})", f"parameters.{key}")
-        used = [f"parameters.{other}", f"sweep.bounds.{other}"] + [f"search.{b}.{other}" for b in self.search]
-        used += [f"sweep.starts.{b}.{other}" for b in self.sweep.starts]
-        if mode == "mach":
-            used.append(f"sweep.cluster_tol.{other}")
-        for dotted in used:
-            table = self
-            for part in dotted.split(".")[:-1]:
-                table = table[part] if isinstance(table, dict) else getattr(table, part)
-            if getattr(table, other) is not None:
-                raise fault(f"not used with cruise.speed = {mode!r}; give {key}", dotted)
+        for other in (k for k in SPEED_KEYS.values() if k != key):
+            used = [f"parameters.{other}", f"sweep.bounds.{other}"] + [f"search.{b}.{other}" for b in self.search]
+            used += [f"sweep.starts.{b}.{other}" for b in self.sweep.starts]
+            if mode == "mach" and other == "tas_kt":
+                used.append(f"sweep.cluster_tol.{other}")
+            for dotted in used:
+                table = self
+                for part in dotted.split(".")[:-1]:
+                    table = table[part] if isinstance(table, dict) else getattr(table, part)
+                if getattr(table, other, None) is not None:
+                    raise fault(f"not used with cruise.speed = {mode!r}; give {key}", dotted)
 
 
 def _axes_within(axes: BaseModel, bounds: dict[str, tuple[float, float, bool]], where: str, what: str) -> None:

@@ -26,7 +26,7 @@ from ..core.errors import Mh370Error, ProblemFileError
 from ..core.timebase import format_clock, parse_utc
 from ..models.aircraft import Aircraft, FuelBookkeeping
 from ..models.satellite import ephemeris
-from .model import SPEED_KEYS, ProblemFile, first_fault
+from .model import EXHAUSTION_WINDOW_UTC, SPEED2_KEYS, SPEED_KEYS, ProblemFile, first_fault
 
 PARAMS = ("ttt_min", "tk_deg", "speed", "fl")
 
@@ -114,19 +114,34 @@ class Problem:
     bfo_bias_hz: float
     bfo_bias_sigma_hz: float
     sweep: SweepSettings | None
+    navigation: str = "constant-track"
+    speed_change: bool = False
+    waypoint: tuple[float, float] | None = None
+    exhaustion: str = "t7"  # "t7", "free", or a UTC time
+    exhaustion_window_s: tuple[float, float] = (T7_S, T7_S)
 
     @property
     def speed_key(self) -> str:
-        """The name of the speed parameter in files and outputs: ``mach`` or ``tas_kt``."""
+        """The name of the speed parameter in files and outputs: ``mach``, ``tas_kt`` or ``cas_kt``."""
         return SPEED_KEYS[self.speed_mode]
 
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        """Every decision variable (internal names): the four of :data:`PARAMS`, then the hypothesis's extras
+        (the order of :attr:`mh370nlp.models.dynamics.FlightModel.param_names`)."""
+        extra = ("speed2", "speed_change_min") if self.speed_change else ()
+        return PARAMS + extra + (("wp_lat_deg", "wp_lon_deg") if self.waypoint is not None else ())
+
     def param_key(self, internal: str) -> str:
-        return self.speed_key if internal == "speed" else internal
+        """The file and output name of an internal parameter name."""
+        if internal == "speed":
+            return self.speed_key
+        return SPEED2_KEYS[self.speed_mode] if internal == "speed2" else internal
 
     def default_start(self) -> dict[str, float]:
         """Start values: each parameter's ``start``, else the middle of its bounds (FL: the fixed value)."""
         out = {}
-        for k in PARAMS:
+        for k in self.param_names:
             b = self.bounds[k]
             if not b.free:
                 out[k] = self.fl if k == "fl" else (b.start if b.start is not None else b.lower)
@@ -301,6 +316,7 @@ def load_problem(path: str | Path) -> Problem:
             "tk_deg": _bound(p.tk_deg),
             "speed": _bound(getattr(p, key)),
             "fl": _bound(p.fl) if p.fl is not None else Bound(f.cruise.fl, f.cruise.fl, False),
+            **_extra_bounds(f),
         },
         search=search,
         solver=f.solver.model_dump(),
@@ -312,7 +328,37 @@ def load_problem(path: str | Path) -> Problem:
         bfo_bias_hz=f.satellite.bfo_bias_hz,
         bfo_bias_sigma_hz=f.satellite.bfo_bias_sigma_hz,
         sweep=_sweep_settings(f, search),
+        navigation=f.cruise.navigation,
+        speed_change=f.cruise.speed_change,
+        waypoint=None if f.cruise.waypoint is None else (f.cruise.waypoint.lat_deg, f.cruise.waypoint.lon_deg),
+        exhaustion=f.fuel.exhaustion,
+        exhaustion_window_s=_exhaustion_window(f.fuel.exhaustion),
     )
+
+
+def _exhaustion_window(exhaustion: str) -> tuple[float, float]:
+    """The bounds of the fuel exhaustion time (equal when it is given)."""
+    if exhaustion == "t7":
+        return (T7_S, T7_S)
+    if exhaustion == "free":
+        lo, hi = (parse_utc(x) for x in EXHAUSTION_WINDOW_UTC)
+        return (lo, hi)
+    t = parse_utc(exhaustion)
+    return (t, t)
+
+
+def _extra_bounds(f: ProblemFile) -> dict[str, Bound]:
+    """The bounds of the hypothesis's extra decision variables (a speed change, a free waypoint)."""
+    out = {}
+    p, c = f.parameters, f.cruise
+    if c.speed_change:
+        out["speed2"] = _bound(getattr(p, SPEED2_KEYS[c.speed]))
+        out["speed_change_min"] = _bound(p.speed_change_min)
+    if c.waypoint is not None:
+        for k, v in (("wp_lat_deg", c.waypoint.lat_deg), ("wp_lon_deg", c.waypoint.lon_deg)):
+            b = getattr(p, k)
+            out[k] = Bound(v, v, False, v) if b is None else Bound(b.lower, b.upper, b.free, v)
+    return out
 
 
 # ------------------------------------------------------------------------------------ weather

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 from ..core.errors import Mh370Error
-from .model import PARAMETERS, range_text, within
-from .problem import PARAMS, Problem
+from .model import EXTRA_PARAMETERS, PARAMETERS, range_text, within
+from .problem import Problem
 
 
 def parse_start(
@@ -31,8 +31,9 @@ def parse_start(
     items = text.items() if isinstance(text, dict) else (kv.split("=", 1) for kv in text.split(",") if kv.strip())
     aliases = {
         "ttt": "ttt_min", "ttt_min": "ttt_min", "tk": "tk_deg", "tk_deg": "tk_deg", "fl": "fl",
-        problem.speed_key: "speed", "speed": "speed", ("mach" if problem.speed_mode == "mach" else "tas"): "speed",
+        problem.speed_key: "speed", "speed": "speed", problem.speed_mode: "speed",
     }  # fmt: skip
+    aliases.update({problem.param_key(k): k for k in problem.param_names} | {k: k for k in problem.param_names})
     given: set[str] = set()
     for kv in items:
         if isinstance(kv, list | tuple) and len(kv) == 2:
@@ -41,7 +42,8 @@ def parse_start(
             raise Mh370Error(f"{option}: expected name=value pairs, got {kv!r}")
         k = str(k).strip().lower()
         if k not in aliases:
-            raise Mh370Error(f"{option}: unknown parameter {k!r} (use ttt, tk, {problem.speed_key}, fl)")
+            names = ", ".join(["ttt", "tk", *(problem.param_key(n) for n in problem.param_names[2:])])
+            raise Mh370Error(f"{option}: unknown parameter {k!r} (use {names})")
         try:
             value = float(str(v).strip()) if isinstance(v, str) else float(v)
         except (TypeError, ValueError):
@@ -50,11 +52,12 @@ def parse_start(
             raise Mh370Error(f"{option}: {k}={v}: expected a finite number")
         start[aliases[k]] = value
         given.add(aliases[k])
-    if require_all and (missing := [problem.param_key(k) for k in PARAMS if k not in given]):
-        raise Mh370Error(f"{option}: missing {', '.join(missing)} (give ttt, tk, {problem.speed_key} and fl)")
-    for k in PARAMS:
+    if require_all and (missing := [problem.param_key(k) for k in problem.param_names if k not in given]):
+        names = ", ".join(problem.param_key(k) for k in problem.param_names)
+        raise Mh370Error(f"{option}: missing {', '.join(missing)} (give {names})")
+    for k in problem.param_names:
         b, key = problem.bounds[k], problem.param_key(k)
-        limits = PARAMETERS[key][2]
+        limits = {**PARAMETERS, **EXTRA_PARAMETERS}[key][2]
         if within_bounds and (b.free or b.lower < b.upper) and not b.lower <= start[k] <= b.upper:
             raise Mh370Error(f"{option}: {key}={start[k]:g} outside its bounds [{b.lower:g}, {b.upper:g}]")
         if not within(start[k], limits):

@@ -65,6 +65,16 @@ def tas_to_mach(tas_m_s, t_k):
     return tas_m_s / speed_of_sound_m_s(t_k)
 
 
+A0_M_S = 340.294  # ISA sea-level speed of sound, m/s
+
+
+def cas_to_mach(cas_m_s, p_pa):
+    """Mach number of calibrated airspeed ``cas_m_s`` (m/s) at static pressure ``p_pa`` (Pa): the subsonic
+    compressible relations (impact pressure qc = p0 ((1 + 0.2 (CAS/a0)^2)^3.5 - 1), then M from qc / p)."""
+    qc = P0_PA * ((1.0 + 0.2 * (cas_m_s / A0_M_S) ** 2) ** 3.5 - 1.0)
+    return ops.sqrt(5.0 * ((qc / p_pa + 1.0) ** (2.0 / 7.0) - 1.0))
+
+
 def air_density_kg_m3(p_pa, t_k):
     """Density of dry air (kg/m^3) from pressure (Pa) and temperature (K)."""
     return p_pa / (R_AIR * t_k)

@@ -1,42 +1,51 @@
-"""Phase dynamics of the flight hypothesis (METHOD.md section 6), written once for NumPy and CasADi.
+"""Phase dynamics of the flight hypotheses (METHOD.md sections 6 and 9), written once for NumPy and CasADi.
 
 This module states *what* the aircraft does; it knows nothing of shooting nodes or IPOPT
-(:mod:`mh370nlp.transcription` decides how it is integrated and solved).
+(:mod:`mh370nlp.nlp.transcription` decides how it is integrated and solved).
 
-Powered flight, from the last radar fix to the 7th arc
--------------------------------------------------------
-State ``x = (lat_deg, lon_deg, track_deg, fuel_t)``; parameters ``p = (ttt_min, tk_deg, speed, fl)`` where
-``speed`` is the Mach number (``speed_mode="mach"``) or the true airspeed in kt (``speed_mode="tas"``).
+Powered flight, from the last radar fix to fuel exhaustion
+-----------------------------------------------------------
+Parameters ``p``: always ``(ttt_min, tk_deg, speed, fl)``, then, as the hypothesis has them, ``(speed2,
+speed_change_min)`` (a speed that changes once) and ``(wp_lat_deg, wp_lon_deg)`` (LNAV direct to a waypoint);
+:attr:`FlightModel.param_names` lists them.  ``speed`` is Mach, TAS (kt) or CAS (kt) (``speed_mode``).
 
-* Straight leg: the track holds ``track0_deg`` (291 deg true) until the turn.
-* Coordinated turn, smooth in the graph: the track rate is
+State ``x = (lat_deg, lon_deg, angle_deg, fuel_t)``, plus ``course_deg`` for a great circle on an initial course.
+``angle`` is the steered angle: the true track in the track modes, the true heading in the heading modes.
 
-      d(track)/dt = -omega * s(t) * tanh((track - TK) / delta),   omega = g tan(bank) / TAS,
-      s(t) = logistic((t - t_turn) / tau),                         t_turn = t_radar + 60 TTT.
+* Straight leg: the angle holds ``track0_deg`` (291 deg true) until the turn.
+* Coordinated turn, smooth in the graph: the angle rate is
 
-  ``s`` switches the turn on around ``t_turn`` over a few ``tau`` (a roll-in, 10 s by default); the tanh rolls
-  out as the track reaches TK (within ``delta``, 10 deg by default), so the turn has the constant rate
-  ``omega`` in between.  A symmetric logistic integrates to the same turn as a step at ``t_turn``, so TTT keeps
-  its meaning; derivatives with respect to TTT and TK exist everywhere (no ``if``).  TK is *unwrapped*: the
-  turn goes left when TK < track0 and right when TK > track0 (a right turn to 189 deg is TK = 549).
-* Cruise at constant true track TK (a rhumb line: FMS/LNAV track hold), constant flight level and constant
-  Mach (or TAS).  The heading corrects for the crosswind (wind triangle).
-* Fuel: d(fuel)/dt = -fuel flow of the aircraft model (:class:`~mh370nlp.models.aircraft.Aircraft`) at the
-  air density and TAS of its atmosphere conventions, with the load factor of the bank during the turn.  The fuel
-  at the radar fix comes from the paper's bookkeeping (:class:`~mh370nlp.models.aircraft.FuelBookkeeping`).
+      d(angle)/dt = -omega * s(t) * tanh((angle - target) / delta),   omega = g tan(bank) / TAS,
+      s(t) = logistic((t - t_turn) / tau),                             t_turn = t_radar + 60 TTT.
 
-The glide after fuel exhaustion, to the sea
--------------------------------------------
+  ``s`` switches the turn on around ``t_turn`` (a roll-in, 10 s by default); the tanh rolls out as the angle
+  reaches the target (within ``delta``, 10 deg by default).  TK is *unwrapped*: the turn goes left when TK <
+  track0 and right when TK > track0 (a right turn to 189 deg is TK = 549).
+* The target, by ``navigation`` (the five lateral modes DSTG models):
+
+  - ``constant-track``: the true track TK (a rhumb line); the heading corrects for the crosswind;
+  - ``great-circle``: LNAV on a great circle.  On an initial course TK (``course`` starts at TK and, after the
+    turn, follows the geodesic's azimuth rate GS sin(course) tan(lat) / (N + h), exact on the ellipsoid); or
+    direct to a waypoint (the target is the geodesic bearing to it, recomputed as the aircraft flies);
+  - ``constant-heading``: the true heading TK, no crosswind correction (the wind drifts the track);
+  - ``constant-magnetic-heading``: the magnetic heading TK (true heading TK + declination);
+  - ``constant-magnetic-track``: the magnetic track TK (true track TK + declination).
+
+  The declination comes from :mod:`mh370nlp.models.magnetic` (WMM2010).
+* Speed: constant Mach (TAS from the temperature of the aircraft's convention), TAS or CAS; with a speed
+  change, ``speed`` before and ``speed2`` after ``t_radar + 60 speed_change_min`` (a logistic of width
+  ``speed_change_tau_s``, smooth for the NLP).
+* Fuel: d(fuel)/dt = -fuel flow of the aircraft model at the air density and TAS, with the load factor of the
+  bank during the turn.  The fuel at the radar fix comes from the paper's bookkeeping.
+
+The unpowered descent, to the sea
+---------------------------------
 State ``g = (lat_deg, lon_deg, h_m, dist_m)``; parameters ``(heading_deg, turn_rate_deg_s, mass_kg, t_start_s,
-sink_m_s)``: constant heading (no crosswind correction; a non-zero turn rate gives the turning glides of the
-locus E*), best-glide TAS in ISA density, winds from the grid (clamped to its levels, which end near FL265).
-The descent is ``glide_descent``:
-
-* ``"paper"``: the optimal-search paper's, which reaches the sea the stated time after t7; the sink rate is what
-  it must be to do that, the height at t7 over the duration (``sink_m_s``);
-* ``"best-glide"``: the physical one, sink rate TAS / (L/D)_max, however long it takes.
-
-Either way the end point E is where the descent reaches the surface (h = 0).
+sink_m_s)``: constant heading (no crosswind correction; a non-zero turn rate gives the turning glides of the locus
+E*), best-glide TAS in ISA density, winds from the grid (clamped to its levels, which end near FL265).
+``glide_descent`` is ``"paper"`` (the optimal-search paper's: it reaches the sea the stated time after fuel
+exhaustion, the sink rate is what it must be, ``sink_m_s``) or ``"best-glide"`` (sink rate TAS / (L/D)_max,
+however long it takes).  Either way the end point E is where the descent reaches the surface.
 """
 
 from __future__ import annotations
@@ -44,15 +53,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..core import ops
-from ..core.constants import DEG, G0_M_S2, KT_M_S
+from ..core.constants import DEG, FT_M, G0_M_S2, KT_M_S
 from .aircraft import Aircraft, FuelBookkeeping, isa_density_kg_m3
-from .atmosphere import (
-    fl_to_m,
-    isa_pressure_hpa_from_fl,
-    mach_to_tas_m_s,
-    speed_of_sound_m_s,
-)
-from .geodesy import rhumb_rates
+from .atmosphere import cas_to_mach, fl_to_m, isa_pressure_hpa_from_fl, mach_to_tas_m_s, speed_of_sound_m_s
+from .geodesy import geodesic_bearing_deg, great_circle_track_rate, rhumb_rates, wrap180
+
+NAVIGATIONS = ("constant-track", "great-circle", "constant-heading", "constant-magnetic-heading",
+               "constant-magnetic-track")  # fmt: skip
+SPEED_MODES = ("mach", "tas", "cas")
+HEADING_MODES = ("constant-heading", "constant-magnetic-heading")
+MAGNETIC_MODES = ("constant-magnetic-heading", "constant-magnetic-track")
+BASE_PARAMS = ("ttt_min", "tk_deg", "speed", "fl")
 
 
 @dataclass(frozen=True)
@@ -64,23 +75,76 @@ class FlightModel:
     lon0_deg: float = 96.553888889  # E 96 deg 33' 14"
     track0_deg: float = 291.0
     bank_deg: float = 25.0
-    speed_mode: str = "mach"  # "mach" | "tas"
+    speed_mode: str = "mach"  # "mach" | "tas" | "cas"
     turn_tau_s: float = 10.0
     turn_delta_deg: float = 10.0
     aircraft: Aircraft = Aircraft()
     bookkeeping: FuelBookkeeping = FuelBookkeeping()
     glide_descent: str = "paper"  # "paper" | "best-glide"
-    glide_duration_s: float = 540.0  # the "paper" descent reaches the sea this long after t7
+    glide_duration_s: float = 540.0  # the "paper" descent reaches the sea this long after fuel exhaustion
+    navigation: str = "constant-track"
+    waypoint: bool = False  # great-circle: direct to a waypoint (wp_lat_deg, wp_lon_deg) instead of a course
+    speed_change: bool = False
+    speed_change_tau_s: float = 60.0
+    declination: object = None  # a magnetic.DeclinationTable, for the magnetic modes
+
+    def __post_init__(self) -> None:
+        if self.navigation not in NAVIGATIONS:
+            raise ValueError(f"navigation must be one of {NAVIGATIONS}, not {self.navigation!r}")
+        if self.speed_mode not in SPEED_MODES:
+            raise ValueError(f"speed_mode must be one of {SPEED_MODES}, not {self.speed_mode!r}")
+        if self.waypoint and self.navigation != "great-circle":
+            raise ValueError("a waypoint is for navigation = 'great-circle'")
+        if self.navigation in MAGNETIC_MODES and self.declination is None:
+            raise ValueError(f"navigation {self.navigation!r} needs a declination table")
+
+    # ---------------------------------------------------------------------------- the layout
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        extra = ("speed2", "speed_change_min") if self.speed_change else ()
+        return BASE_PARAMS + extra + (("wp_lat_deg", "wp_lon_deg") if self.waypoint else ())
+
+    @property
+    def has_course(self) -> bool:
+        return self.navigation == "great-circle" and not self.waypoint
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return ("lat_deg", "lon_deg", "angle_deg", "fuel_t") + (("course_deg",) if self.has_course else ())
+
+    @property
+    def nx(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_params(self) -> int:
+        return len(self.param_names)
+
+    @property
+    def steers_heading(self) -> bool:
+        return self.navigation in HEADING_MODES
+
+    def named(self, p) -> dict:
+        """The parameters ``p`` (a sequence in :attr:`param_names` order) by name."""
+        return dict(zip(self.param_names, p, strict=True))
 
     # ------------------------------------------------------------------------------- air data
+    def speed_at(self, t_s, P: dict):
+        """The commanded speed (Mach, or kt) at ``t_s``: one change, smooth, when the hypothesis has it."""
+        if not self.speed_change:
+            return P["speed"]
+        s = ops.sigmoid((t_s - self.t_radar_s - 60.0 * P["speed_change_min"]) / self.speed_change_tau_s)
+        return P["speed"] + (P["speed2"] - P["speed"]) * s
+
     def air(self, t_s, lat_deg, lon_deg, speed, fl, weather):
-        """(u_ms, v_ms, T_k, tas_m_s, rho_kg_m3) at a point of the cruise."""
+        """(u_ms, v_ms, T_k, tas_m_s, rho_kg_m3) at a point of the cruise, for the commanded ``speed``."""
         p_hpa = isa_pressure_hpa_from_fl(fl)
         u, v, t_k = weather.uvt(t_s, p_hpa, lat_deg, lon_deg)
-        if self.speed_mode == "mach":
-            tas = mach_to_tas_m_s(speed, self.aircraft.tas_temperature_k(fl, t_k))
-        else:
+        if self.speed_mode == "tas":
             tas = speed * KT_M_S + 0.0 * t_k
+        else:
+            mach = speed if self.speed_mode == "mach" else cas_to_mach(speed * KT_M_S, p_hpa * 100.0)
+            tas = mach_to_tas_m_s(mach, self.aircraft.tas_temperature_k(fl, t_k))
         rho = self.aircraft.density_kg_m3(p_hpa * 100.0, fl, t_k)
         return u, v, t_k, tas, rho
 
@@ -94,73 +158,116 @@ class FlightModel:
         heading = track_deg - ops.arcsin(cross / tas) / DEG
         return gs, heading
 
-    def turn_activity(self, t_s, track_deg, ttt_min, tk_deg):
-        """(switch s(t) in [0, 1], tanh roll-out factor in [-1, 1]) of the smooth turn."""
-        t_turn = self.t_radar_s + 60.0 * ttt_min
-        s = ops.sigmoid((t_s - t_turn) / self.turn_tau_s)
-        r = ops.tanh((track_deg - tk_deg) / self.turn_delta_deg)
-        return s, r
+    def ground_velocity(self, angle_deg, tas, u, v):
+        """(ve_m_s, vn_m_s, gs_m_s, track_deg, heading_deg) of the steered angle in wind (u, v)."""
+        if self.steers_heading:
+            ve = tas * ops.sin(angle_deg * DEG) + u
+            vn = tas * ops.cos(angle_deg * DEG) + v
+            return ve, vn, ops.sqrt(ve * ve + vn * vn), ops.arctan2(ve, vn) / DEG, angle_deg
+        gs, heading = self.wind_triangle(tas, angle_deg, u, v)
+        return gs * ops.sin(angle_deg * DEG), gs * ops.cos(angle_deg * DEG), gs, angle_deg, heading
+
+    # ----------------------------------------------------------------------------- steering
+    def target_deg(self, x, P: dict):
+        """The angle the autopilot steers to, by navigation mode (see the module doc)."""
+        lat, lon = x[0], x[1]
+        if self.navigation in MAGNETIC_MODES:
+            return P["tk_deg"] + self.declination(lat, lon)
+        if self.navigation == "great-circle":
+            if self.waypoint:  # the geodesic bearing to the waypoint, unwrapped near the current angle
+                return x[2] + wrap180(geodesic_bearing_deg(lat, lon, P["wp_lat_deg"], P["wp_lon_deg"]) - x[2])
+            return x[4]
+        return P["tk_deg"]
+
+    def turn_switch(self, t_s, ttt_min):
+        """s(t) in [0, 1]: the turn's logistic switch at t_radar + 60 TTT."""
+        return ops.sigmoid((t_s - self.t_radar_s - 60.0 * ttt_min) / self.turn_tau_s)
 
     # ------------------------------------------------------------------------------------ start
     def start_state(self, p, weather):
         """The state at the radar fix (both backends): its fuel from the paper's bookkeeping, which depends on the
         cruise FL (the climbs of the manoeuvres before the radar fix end at it)."""
-        ttt, tk, speed, fl = p
-        fuel = self.bookkeeping.fuel_kg(self.t_radar_s, fl)
-        zero = 0.0 * ttt
-        return [self.lat0_deg + zero, self.lon0_deg + zero, self.track0_deg + zero, fuel / 1000.0]
+        P = self.named(p)
+        fuel = self.bookkeeping.fuel_kg(self.t_radar_s, P["fl"])
+        zero = 0.0 * P["ttt_min"]
+        x = [self.lat0_deg + zero, self.lon0_deg + zero, self.track0_deg + zero, fuel / 1000.0]
+        return x + ([P["tk_deg"] + zero] if self.has_course else [])
 
     # ------------------------------------------------------------------------------------ rates
     def rates(self, t_s, x, p, weather):
-        """Time derivatives of the powered-flight state: (deg/s, deg/s, deg/s, t/s)."""
-        lat, lon, track, fuel_t = x
-        ttt, tk, speed, fl = p
-        h = fl_to_m(fl)
-        u, v, _, tas, rho = self.air(t_s, lat, lon, speed, fl, weather)
-        gs, _ = self.wind_triangle(tas, track, u, v)
-        dlat, dlon = rhumb_rates(lat, h, gs * ops.sin(track * DEG), gs * ops.cos(track * DEG))
-        s, r = self.turn_activity(t_s, track, ttt, tk)
-        tan_bank = float(ops.tan(self.bank_deg * DEG))
-        omega_deg_s = G0_M_S2 * tan_bank / tas / DEG
-        dtrack = -omega_deg_s * s * r
+        """Time derivatives of the powered-flight state: (deg/s, deg/s, deg/s, t/s[, deg/s])."""
+        P = self.named(p)
+        lat, lon, angle, fuel_t = x[0], x[1], x[2], x[3]
+        h = fl_to_m(P["fl"])
+        u, v, _, tas, rho = self.air(t_s, lat, lon, self.speed_at(t_s, P), P["fl"], weather)
+        ve, vn, gs, track, _ = self.ground_velocity(angle, tas, u, v)
+        dlat, dlon = rhumb_rates(lat, h, ve, vn)
+        s = self.turn_switch(t_s, P["ttt_min"])
+        r = ops.tanh((angle - self.target_deg(x, P)) / self.turn_delta_deg)
+        omega_deg_s = G0_M_S2 * float(ops.tan(self.bank_deg * DEG)) / tas / DEG
+        dangle = -omega_deg_s * s * r
+        out = [dlat, dlon, dangle]
         load = 1.0 + (1.0 / float(ops.cos(self.bank_deg * DEG)) - 1.0) * s * r * r
         mass = self.aircraft.mass_kg(fuel_t)
-        dfuel = -self.aircraft.cruise_fuel_flow_kg_s(mass, tas, rho, load) / 1000.0
-        return dlat, dlon, dtrack, dfuel
+        out.append(-self.aircraft.cruise_fuel_flow_kg_s(mass, tas, rho, load) / 1000.0)
+        if self.has_course:  # the geodesic's azimuth rate, fed forward to the track as well
+            dcourse = s * great_circle_track_rate(lat, h, gs, x[4])
+            out[2] = dangle + dcourse
+            out.append(dcourse)
+        return out
 
     def flight_data(self, t_s, x, p, weather) -> dict:
-        """Derived quantities at a state (for reports): GS, TAS, heading, Mach, fuel flow, air temperature."""
-        lat, lon, track, fuel_t = x
-        ttt, tk, speed, fl = p
-        u, v, t_k, tas, rho = self.air(t_s, lat, lon, speed, fl, weather)
-        gs, heading = self.wind_triangle(tas, track, u, v)
+        """Derived quantities at a state (for reports and the BFO): GS, TAS, heading, track, Mach, fuel flow."""
+        P = self.named(p)
+        lat, lon, angle, fuel_t = x[0], x[1], x[2], x[3]
+        u, v, t_k, tas, rho = self.air(t_s, lat, lon, self.speed_at(t_s, P), P["fl"], weather)
+        ve, vn, gs, track, heading = self.ground_velocity(angle, tas, u, v)
         mass = self.aircraft.mass_kg(fuel_t)
         return {
             "gs_m_s": gs,
             "tas_m_s": tas,
             "heading_deg": heading,
+            "track_deg": track,
             "mach": tas / speed_of_sound_m_s(t_k),
             "wind_u_m_s": u,
             "wind_v_m_s": v,
             "air_temperature_k": t_k,
             "fuel_flow_kg_h": self.aircraft.cruise_fuel_flow_kg_s(mass, tas, rho) * 3600.0,
-            "ve_m_s": gs * ops.sin(track * DEG),
-            "vn_m_s": gs * ops.cos(track * DEG),
+            "ve_m_s": ve,
+            "vn_m_s": vn,
         }
 
     # ----------------------------------------------------------------------------------- glide
+    def glide_start(self, t_s, x, p, weather, *, turn_rate_deg_s=0.0):
+        """(g0, q): the descent's start state and parameters at fuel exhaustion, state ``x`` at ``t_s`` (both
+        backends): the heading held, the mass with the fuel left (none when exhausted), the sink rate of the
+        ``"paper"`` descent (the height over the stated duration)."""
+        fd = self.flight_data(t_s, x, p, weather)
+        h = fl_to_m(self.named(p)["fl"])
+        mass = self.aircraft.mass_kg(ops.fmax(x[3], 0.0))
+        sink = h / self.glide_duration_s
+        return [x[0], x[1], h + 0.0 * x[0], 0.0 * x[0]], [fd["heading_deg"], turn_rate_deg_s + 0.0 * x[0], mass, t_s,
+                                                            sink]  # fmt: skip
+
     def glide_rates(self, t_s, g, q, weather):
-        """Glide derivatives (deg/s, deg/s, m/s, m/s); ``q = (heading0_deg, turn_rate_deg_s, mass_kg, t_start_s,
+        """Descent derivatives (deg/s, deg/s, m/s, m/s); ``q = (heading0_deg, turn_rate_deg_s, mass_kg, t_start_s,
         sink_m_s)`` (``sink_m_s`` is used by the ``"paper"`` descent only)."""
+        lat, lon, h, _ = g
+        ve, vn, dh = self.glide_velocity(t_s, g, q, weather)
+        dlat, dlon = rhumb_rates(lat, ops.fmax(h, 0.0), ve, vn)
+        return dlat, dlon, dh, ops.sqrt(ve * ve + vn * vn)
+
+    def glide_velocity(self, t_s, g, q, weather):
+        """(ve_m_s, vn_m_s, vu_m_s) of the descent."""
         lat, lon, h, _ = g
         heading0, turn_rate, mass, t_start, sink = q
         heading = heading0 + turn_rate * (t_s - t_start)
         hc = ops.fmax(h, 0.0)
-        tas = self.aircraft.glide_tas_m_s(mass, isa_density_kg_m3(hc))
-        p_hpa = isa_pressure_hpa_from_fl(hc / 30.48)
-        u, v, _ = weather.uvt(t_s, p_hpa, lat, lon)
-        ve = tas * ops.sin(heading * DEG) + u
-        vn = tas * ops.cos(heading * DEG) + v
-        dlat, dlon = rhumb_rates(lat, hc, ve, vn)
+        tas = self.glide_tas_m_s(g, q)
+        u, v, _ = weather.uvt(t_s, isa_pressure_hpa_from_fl(hc / (100.0 * FT_M)), lat, lon)
         dh = -sink if self.glide_descent == "paper" else -tas / self.aircraft.best_glide_ratio()
-        return dlat, dlon, dh, ops.sqrt(ve * ve + vn * vn)
+        return tas * ops.sin(heading * DEG) + u, tas * ops.cos(heading * DEG) + v, dh
+
+    def glide_tas_m_s(self, g, q):
+        """The best-glide true airspeed at the descent's height (ISA density)."""
+        return self.aircraft.glide_tas_m_s(q[2], isa_density_kg_m3(ops.fmax(g[2], 0.0)))

@@ -14,7 +14,7 @@ import numpy as np
 import pyproj
 
 from ..core import ops
-from ..core.constants import DEG, WGS84_A_M, WGS84_B_M, WGS84_E2, WGS84_EP2
+from ..core.constants import DEG, WGS84_A_M, WGS84_B_M, WGS84_E2, WGS84_EP2, WGS84_F
 
 Vec3 = tuple
 
@@ -123,6 +123,24 @@ def great_circle_track_rate(lat_deg, h_m, gs_m_s, track_deg):
     On the ellipsoid, to the first order in the flattening: dtrack/dt = GS sin(track) tan(lat) / (N + h).
     """
     return gs_m_s * ops.sin(track_deg * DEG) * ops.tan(lat_deg * DEG) / (prime_vertical_radius_m(lat_deg) + h_m) / DEG
+
+
+def geodesic_bearing_deg(lat1_deg, lon1_deg, lat2_deg, lon2_deg):
+    """Initial azimuth (deg) of the geodesic from point 1 to point 2, on the auxiliary sphere of reduced latitudes
+    (both backends): the bearing an LNAV direct-to steers, to about 0.01 deg of the ellipsoidal geodesic's over
+    oceanic distances (the longitude on the auxiliary sphere differs from the ellipsoid's to first order in f)."""
+    b1 = ops.arctan((1.0 - WGS84_F) * ops.tan(lat1_deg * DEG))
+    b2 = ops.arctan((1.0 - WGS84_F) * ops.tan(lat2_deg * DEG))
+    dl = (lon2_deg - lon1_deg) * DEG
+    y = ops.sin(dl) * ops.cos(b2)
+    x = ops.cos(b1) * ops.sin(b2) - ops.sin(b1) * ops.cos(b2) * ops.cos(dl)
+    return ops.arctan2(y, x) / DEG
+
+
+def wrap180(angle_deg):
+    """An angle (deg) into (-180, 180], smooth except where it jumps (both backends)."""
+    a = angle_deg * DEG
+    return ops.arctan2(ops.sin(a), ops.cos(a)) / DEG
 
 
 def rhumb_step(lat_deg, lon_deg, h_m, bearing_deg, dist_m):

@@ -68,30 +68,62 @@ class Residuals:
     def fits_bfo(self) -> bool:
         return self.kind == "bto+bfo"
 
-    def arc_distances_km(self, states: Sequence, params: Sequence) -> list:
+    def arc_distances_km(self, points: Sequence) -> list:
         """d_i (km) at every observation fitted by its BTO: the paper's inconsistency terms."""
-        h = fl_to_m(params[3])
         return [
-            bto.arc_distance_m(o.time_s, o.bto_us, x[0], x[1], h, eph=self.eph, bias_us=self.bto_bias_us) / 1000.0
-            for o, x in zip(self.observations, states, strict=True)
+            bto.arc_distance_m(o.time_s, o.bto_us, pt.lat_deg, pt.lon_deg, pt.h_m, eph=self.eph,
+                               bias_us=self.bto_bias_us) / 1000.0
+            for o, pt in zip(self.observations, points, strict=True)
             if o.fits_bto
-        ]
+        ]  # fmt: skip
 
-    def __call__(self, states: Sequence, params: Sequence, weather, bfo_bias_hz=None) -> list:
-        """The residuals at ``states`` (one state per observation), parameters and BFO bias."""
+    def __call__(self, points: Sequence, bfo_bias_hz=None) -> list:
+        """The residuals at ``points`` (one :class:`Point` per observation) and the BFO bias."""
         if self.kind == "arc-distance":
-            return self.arc_distances_km(states, params)
-        h = fl_to_m(params[3])
+            return self.arc_distances_km(points)
         res = []
-        for o, x in zip(self.observations, states, strict=True):
+        for o, pt in zip(self.observations, points, strict=True):
             if o.fits_bto:
-                pred = bto.bto_us_geodetic(o.time_s, x[0], x[1], h, eph=self.eph, bias_us=self.bto_bias_us)
+                pred = bto.bto_us_geodetic(o.time_s, pt.lat_deg, pt.lon_deg, pt.h_m, eph=self.eph,
+                                           bias_us=self.bto_bias_us)  # fmt: skip
                 res.append((pred - o.bto_us) / o.sigma_bto_us)
             if self.fits_bfo and o.fits_bfo:
-                fd = self.model.flight_data(o.time_s, list(x), list(params), weather)
-                pred = bfo.bfo_hz(o.time_s, x[0], x[1], h, fd["ve_m_s"], fd["vn_m_s"], 0.0, bias_hz=bfo_bias_hz,
+                ve, vn, vu = pt.velocity()
+                pred = bfo.bfo_hz(o.time_s, pt.lat_deg, pt.lon_deg, pt.h_m, ve, vn, vu, bias_hz=bfo_bias_hz,
                                   eph=self.eph)  # fmt: skip
                 res.append((pred - o.bfo_hz) / o.sigma_bfo_hz)
         if self.fits_bfo:
             res.append((bfo_bias_hz - self.bfo_bias_prior_hz) / self.bfo_bias_sigma_hz)
         return res
+
+    def needs_velocity(self, o: Observation) -> bool:
+        return self.fits_bfo and o.fits_bfo
+
+
+@dataclass(frozen=True)
+class Point:
+    """Where the aircraft is at an observation, and how it moves (computed only when asked: the BFO needs it,
+    the arcs do not).  Any backend."""
+
+    lat_deg: object
+    lon_deg: object
+    h_m: object
+    velocity_fn: object = None  # () -> (ve_m_s, vn_m_s, vu_m_s)
+
+    def velocity(self):
+        return self.velocity_fn()
+
+
+def cruise_point(model: FlightModel, t_s, x, params, weather) -> Point:
+    """The point of a powered state ``x`` (level flight at the FL)."""
+
+    def velocity():
+        fd = model.flight_data(t_s, x, params, weather)
+        return fd["ve_m_s"], fd["vn_m_s"], 0.0 * fd["ve_m_s"]
+
+    return Point(x[0], x[1], fl_to_m(model.named(params)["fl"]), velocity)
+
+
+def glide_point(model: FlightModel, t_s, g, q, weather) -> Point:
+    """The point of a descent state ``g`` (its height, and its vertical speed for the BFO)."""
+    return Point(g[0], g[1], g[2], lambda: model.glide_velocity(t_s, g, q, weather))

@@ -20,7 +20,6 @@ from ..core.errors import WeatherDomainError
 from ..core.timebase import format_utc
 from ..core.version import __version__
 from ..models import bfo, bto, geodesy
-from ..models.aircraft import isa_density_kg_m3
 from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl, isa_temperature_k, speed_of_sound_m_s
 from ..results.io import json_safe
 from ..results.solution import HandshakeFit, Solution
@@ -66,30 +65,27 @@ class Kinematics:
 def cruise_kinematics(traj: Trajectory, t_s: float, weather) -> Kinematics:
     x = traj.state_at(t_s)
     fd = traj.nlp.model.flight_data(t_s, list(x), list(traj.params), weather)
-    return Kinematics(float(x[0]), float(x[1]), fl_to_m(float(traj.params[3])), float(fd["ve_m_s"]),
+    return Kinematics(float(x[0]), float(x[1]), fl_to_m(traj.named_params["fl"]), float(fd["ve_m_s"]),
                       float(fd["vn_m_s"]), 0.0, float(fd["gs_m_s"]), float(fd["tas_m_s"]), float(fd["heading_deg"]),
-                      float(x[2]), float(fd["mach"]), 1000.0 * float(x[3]), "cruise")  # fmt: skip
+                      float(fd["track_deg"]), float(fd["mach"]), 1000.0 * float(x[3]), "cruise")  # fmt: skip
 
 
 def glide_kinematics(traj: Trajectory, t_s: float, weather) -> Kinematics:
-    """Velocity and air data during the glide (for BFO predictions after t7)."""
+    """Velocity and air data during the unpowered descent (for the BFO after fuel exhaustion)."""
     g = traj.glide_at(t_s)
     q = traj.glide_q
     model = traj.nlp.model
-    dlat, dlon, dh, _ = (float(v) for v in model.glide_rates(t_s, list(g), list(q), weather))
+    ve, vn, vu = (float(v) for v in model.glide_velocity(t_s, list(g), list(q), weather))
     lat, lon, h, _ = (float(v) for v in g)
-    vn = math.radians(dlat) * (float(geodesy.meridian_radius_m(lat)) + h)
-    ve = math.radians(dlon) * (float(geodesy.prime_vertical_radius_m(lat)) + h) * math.cos(math.radians(lat))
-    hc = max(h, 0.0)
-    tas = float(model.aircraft.glide_tas_m_s(q[2], isa_density_kg_m3(hc)))
-    mach = tas / float(speed_of_sound_m_s(isa_temperature_k(hc)))
+    tas = float(model.glide_tas_m_s(list(g), list(q)))
+    mach = tas / float(speed_of_sound_m_s(isa_temperature_k(max(h, 0.0))))
     heading = float(q[0] + q[1] * (t_s - q[3]))
-    return Kinematics(lat, lon, h, ve, vn, dh, math.hypot(ve, vn), tas, heading, math.degrees(math.atan2(ve, vn)),
+    return Kinematics(lat, lon, h, ve, vn, vu, math.hypot(ve, vn), tas, heading, math.degrees(math.atan2(ve, vn)),
                       mach, 0.0, "glide")  # fmt: skip
 
 
 def kinematics_at(traj: Trajectory, t_s: float, weather) -> Kinematics:
-    if t_s <= traj.t7_s + 1e-6:
+    if t_s <= traj.t_ex_s + 1e-6:
         return cruise_kinematics(traj, t_s, weather)
     return glide_kinematics(traj, t_s, weather)
 
@@ -156,43 +152,55 @@ def epsilon_km(ctx: FitContext, fits: list[HandshakeFit]) -> float:
 
 def epsilon_no_wind_km(traj: Trajectory) -> float:
     """epsilon of the same parameters with the winds switched off (temperature kept)."""
-    X = traj.calm_nodes()
-    nodes = traj.nlp.time_grid.obs_node
-    d = traj.nlp.residuals.arc_distances_km([X[:, k] for k in nodes], list(traj.params))
+    d = traj.nlp.residuals.arc_distances_km(traj.calm_points())
     return math.sqrt(sum(float(v) ** 2 for v in d))
 
 
 # ---------------------------------------------------------------------------------- sections
 def parameters_section(ctx: FitContext, traj: Trajectory) -> dict:
-    prob, p = ctx.problem, traj.params
-    tk = float(p[1])
-    return {
-        "ttt_min": float(p[0]),
+    prob, P, model = ctx.problem, traj.named_params, traj.nlp.model
+    tk = float(P["tk_deg"])
+    out = {
+        "ttt_min": float(P["ttt_min"]),
         "tk_deg": float(np.mod(tk, 360.0)),
         "tk_unwrapped_deg": tk,
         "turn_direction": "left" if tk < prob.track0_deg else "right",
         "turn_angle_deg": abs(prob.track0_deg - tk),
-        prob.speed_key: float(p[2]),
-        "fl": float(p[3]),
+        prob.speed_key: float(P["speed"]),
+        "fl": float(P["fl"]),
         "fl_free": bool(prob.bounds["fl"].free),
         "bank_deg": prob.bank_deg,
         "track0_deg": prob.track0_deg,
-        "turn_start_utc": format_utc(prob.t0_s + 60.0 * float(p[0])),
+        "turn_start_utc": format_utc(prob.t0_s + 60.0 * float(P["ttt_min"])),
+        "navigation": model.navigation,
+        "speed_mode": model.speed_mode,
+        "fuel_exhaustion_utc": format_utc(traj.t_ex_s),
+        "fuel_exhaustion_free": bool(traj.nlp.time_grid.exhaustion_free),
         "bfo_bias_hz": float(traj.result.bfo_bias_hz),
         "bfo_bias_estimated": bool(ctx.bfo_names),
     }
+    if model.speed_change:
+        out[f"{prob.speed_key}_after_change"] = float(P["speed2"])
+        out["speed_change_min"] = float(P["speed_change_min"])
+        out["speed_change_utc"] = format_utc(prob.t0_s + 60.0 * float(P["speed_change_min"]))
+    if model.waypoint:
+        out["waypoint_lat_deg"], out["waypoint_lon_deg"] = float(P["wp_lat_deg"]), float(P["wp_lon_deg"])
+    if model.declination is not None:
+        out["declination"] = model.declination.describe()
+    return out
 
 
 def fuel_section(ctx: FitContext, traj: Trajectory) -> dict:
-    """Fuel at the radar fix and at t7, and the fuel error: the predicted exhaustion time minus t7 (negative: the
-    tanks run dry before t7), in s and in % of the time from the last ACARS report (t_A) to t7."""
+    """Fuel at the radar fix and at exhaustion, and the fuel error: the predicted exhaustion time minus the
+    hypothesis's exhaustion time (t7 in the paper's; negative: the tanks run dry before it), in s and in % of the
+    time from the last ACARS report (t_A) to it."""
     prob, model = ctx.problem, traj.nlp.model
     book = model.bookkeeping
     t_ex = traj.fuel_exhaustion_s() if traj.result.success else float("nan")
-    err_s = t_ex - traj.t7_s
-    base_s = book.fuel_error_base_s(traj.t7_s)
+    err_s = t_ex - traj.t_ex_s
+    base_s = book.fuel_error_base_s(traj.t_ex_s)
     err_pct = 100.0 * err_s / base_s
-    fl = float(traj.params[3])
+    fl = float(traj.named_params["fl"])
     return json_safe(
         {
             "constraint": prob.fuel_constraint,
@@ -200,13 +208,15 @@ def fuel_section(ctx: FitContext, traj: Trajectory) -> dict:
             "acars_utc": format_utc(book.t_acars_s),
             "burn_acars_to_radar_kg": float(book.burn_kg(model.t_radar_s, fl)),
             "climb_fuel_acars_to_radar_kg": float(book.climb_fuel_kg_per_ft * book.climb_ft(fl)),
-            "fuel_at_radar_kg": 1000.0 * float(traj.nodes_x[3, 0]),
-            "fuel_at_t7_kg": 1000.0 * float(traj.x7[3]),
+            "fuel_at_radar_kg": 1000.0 * float(traj.powered_x[3, 0]),
+            "fuel_at_t7_kg": 1000.0 * float(traj.x_ex[3]),
+            "fuel_at_exhaustion_kg": 1000.0 * float(traj.x_ex[3]),
+            "hypothesis_exhaustion_utc": format_utc(traj.t_ex_s),
             "exhaustion_utc": format_utc(t_ex) if math.isfinite(t_ex) else None,
             "fuel_error_s": err_s,
             "fuel_error_pct": err_pct,
             "fuel_error_base_s": base_s,
-            "fuel_error_sign": "exhaustion minus t7: negative when the tanks run dry before t7",
+            "fuel_error_sign": "predicted exhaustion minus the hypothesis's: negative when the tanks run dry first",
             "fuel_confirmed": bool(math.isfinite(err_pct) and abs(err_pct) <= prob.fuel_confirmed_pct),
             "confirmed_within_pct": prob.fuel_confirmed_pct,
             "flight_time_s": traj.t7_s - prob.t0_s,
@@ -227,8 +237,10 @@ def end_point_section(ctx: FitContext, traj: Trajectory) -> dict:
         "glide_duration_s": traj.glide.duration_s,
         "glide_distance_km": float(g[3]) / 1000.0,
         "glide_heading_deg": float(np.mod(traj.glide_q[0], 360.0)),
-        "t7_lat_deg": float(traj.x7[0]),
-        "t7_lon_deg": float(traj.x7[1]),
+        "exhaustion_lat_deg": float(traj.x_ex[0]),
+        "exhaustion_lon_deg": float(traj.x_ex[1]),
+        "t7_lat_deg": float(traj.point_at(traj.t7_s)[0]),
+        "t7_lon_deg": float(traj.point_at(traj.t7_s)[1]),
     }
 
 
@@ -244,11 +256,11 @@ def glide_locus_section(ctx: FitContext, traj: Trajectory) -> list[dict]:
 
 
 def trajectory_section(traj: Trajectory) -> list[dict]:
-    h_ft = fl_to_m(float(traj.params[3])) / FT_M
+    h_ft = fl_to_m(traj.named_params["fl"]) / FT_M
     cruise = [
         {"time_utc": format_utc(t), "lat_deg": float(x[0]), "lon_deg": float(x[1]), "alt_ft": h_ft,
          "track_deg": float(np.mod(x[2], 360.0)), "fuel_kg": 1000.0 * float(x[3])}
-        for t, x in zip(traj.nodes_t_s, traj.nodes_x.T, strict=True)
+        for t, x in zip(traj.powered_t_s, traj.powered_x.T, strict=True)
     ]  # fmt: skip
     glide = [
         {"time_utc": format_utc(t), "lat_deg": float(g[0]), "lon_deg": float(g[1]), "alt_ft": float(g[2]) / FT_M,
@@ -268,7 +280,9 @@ def solver_section(traj: Trajectory) -> dict:
         "build_time_s": nlp.build_time_s,
         "objective_value": res.objective,
         "hessian": nlp.opt.hessian,
-        "shooting_intervals": nlp.time_grid.n_intervals,
+        "shooting_intervals": nlp.time_grid.n_intervals
+        + nlp.time_grid.tail_intervals
+        + nlp.time_grid.descent_intervals,
         "rk4_steps": nlp.time_grid.rk4_steps,
         "max_step_s": nlp.time_grid.max_step_s,
     }
@@ -297,8 +311,8 @@ def weather_section(ctx: FitContext) -> dict:
 def check_domain(ctx: FitContext, traj: Trajectory) -> tuple[list[str], str | None]:
     """(clamp warnings, failure) of the solved path against the weather grid (the graph clamps; the problem's
     policy decides here)."""
-    t, x = traj.nodes_t_s, traj.nodes_x
-    p_hpa = float(isa_pressure_hpa_from_fl(float(traj.params[3])))
+    t, x = traj.powered_t_s, traj.powered_x
+    p_hpa = float(isa_pressure_hpa_from_fl(traj.named_params["fl"]))
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

@@ -12,10 +12,11 @@ from pathlib import Path
 from ..core.constants import T7_S
 from ..core.digest import sha256_file
 from ..core.errors import Mh370Error, SolveError
+from ..core.timebase import format_clock
 from ..inputs.handshakes import default_handshakes_path, load_handshakes
 from ..inputs.problem import Problem, check_against_weather, resolve_weather_path
 from ..inputs.start import parse_start
-from ..models.dynamics import FlightModel
+from ..models.dynamics import MAGNETIC_MODES, FlightModel
 from ..results.solution import Solution
 from ..weather import WeatherGrid, open_weather
 from .objective import Observation, Residuals
@@ -39,7 +40,19 @@ def flight_model(problem: Problem) -> FlightModel:
         bookkeeping=problem.bookkeeping,
         glide_descent=problem.glide_descent,
         glide_duration_s=problem.glide_duration_s,
+        navigation=problem.navigation,
+        waypoint=problem.waypoint is not None,
+        speed_change=problem.speed_change,
+        declination=_declination(problem),
     )
+
+
+def _declination(problem: Problem):
+    if problem.navigation in MAGNETIC_MODES:
+        from ..models.magnetic import declination_table
+
+        return declination_table()
+    return None
 
 
 def transcription_options(problem: Problem) -> TranscriptionOptions:
@@ -87,6 +100,7 @@ class FitSetup:
             T7_S,
             max_step_s=self.options.max_step_s,
             steps_per_interval=self.options.steps_per_interval,
+            exhaustion_s=problem.exhaustion_window_s,
         )
         self.residuals = Residuals(
             problem.objective,
@@ -130,7 +144,9 @@ class Solver:
         self.weather = weather
         self.setup = FitSetup(problem, options)
         self.table = self.setup.table
-        bounds = {k: (b.lower, b.upper) for k, b in problem.bounds.items()}
+        # a parameter held fixed has equal bounds at its start value (FL: the fixed FL of this solver)
+        fixed = problem.default_start()
+        bounds = {k: (b.lower, b.upper) if b.free else (fixed[k], fixed[k]) for k, b in problem.bounds.items()}
         fl = problem.fl if fl_fixed is None else fl_fixed
         if not problem.bounds["fl"].free:
             bounds["fl"] = (fl, fl)
@@ -161,30 +177,60 @@ class Solver:
         return self.nlp.build_time_s
 
     # ------------------------------------------------------------------------------------ solve
-    def _hold_fl(self, st: dict) -> None:
-        """FL is a decision variable held by equal bounds: another fixed FL is just other bounds, the same graph
-        and the same IPOPT instance (no rebuild)."""
-        if self.problem.bounds["fl"].free:
+    def _hold_fixed(self, st: dict) -> None:
+        """A parameter held fixed (FL by default) is a decision variable with equal bounds at its start: another
+        fixed value is just other bounds, the same graph and the same IPOPT instance (no rebuild)."""
+        bounds = dict(self.nlp.bounds)
+        for k, b in self.problem.bounds.items():
+            if b.free:
+                continue
+            if b.lower < b.upper and not b.lower <= st[k] <= b.upper:
+                key = self.problem.param_key(k)
+                raise Mh370Error(f"start {key}={st[k]:g} outside parameters.{key} [{b.lower:g}, {b.upper:g}]")
+            bounds[k] = (st[k], st[k])
+        self.nlp.bounds = bounds
+
+    def _check_fuel_reachable(self, st: dict) -> None:
+        """With fuel exhaustion as a hard constraint, fail at once (not after IPOPT's iterations) when no speed,
+        FL and exhaustion time within the bounds can burn the fuel by then: the burn is convex in the speed around
+        its minimum-drag value, so fuel left at every corner of the box means fuel left everywhere in it."""
+        import itertools
+
+        if self.problem.fuel_constraint != "hard":
             return
-        b = self.problem.bounds["fl"]
-        if b.lower < b.upper and not b.lower <= st["fl"] <= b.upper:
-            raise Mh370Error(f"start fl={st['fl']:g} outside parameters.fl [{b.lower:g}, {b.upper:g}]")
-        self.nlp.bounds = {**self.nlp.bounds, "fl": (st["fl"], st["fl"])}
+        names, nlp = self.model.param_names, self.nlp
+        dims = {k: nlp.bounds[k] for k in ("speed", "fl")}
+        t_lo, t_hi = self.setup.time_grid.exhaustion_s
+        left = []
+        for spd, fl, t_ex in itertools.product(dims["speed"], dims["fl"], sorted({t_lo, t_hi})):
+            p = [{**st, "speed": spd, "fl": fl}[k] for k in names]
+            res = nlp.evaluate(p, t_ex)
+            left.append((1000.0 * float(res.x_ex[3]), spd, fl))
+        if all(f > 0.0 for f, _, _ in left):
+            f, spd, fl = min(left)
+            key = self.problem.speed_key
+            lo, hi = dims["speed"]
+            raise SolveError(f"fuel exhaustion by {format_clock(t_hi)} UTC is out of reach within {key} "
+                             f"[{lo:g}, {hi:g}] at FL {dims['fl'][0]:g}-{dims['fl'][1]:g}: at least {f:.0f} kg are "
+                             f"left then (at {key} {spd:g}, FL {fl:g}); widen the speed bounds, change the FL, or "
+                             "use --fuel soft / --fuel off")  # fmt: skip
 
     def solve(self, start: dict | str | None = None, *, raise_on_failure: bool = False) -> Solution:
         """Fit from ``start``.  A failed solve returns a Solution with ``success=False`` (or raises)."""
         st = parse_start(start, self.problem)
-        self._hold_fl(st)
+        self._hold_fixed(st)
+        self._check_fuel_reachable(st)
         res = self.nlp.solve(st)
         sol = self.solution(res)
         if raise_on_failure and not sol.success:
             raise SolveError(f"IPOPT {res.status} after {res.iterations} iterations")
         return sol
 
-    def evaluate(self, params, *, status: str = "evaluated") -> Solution:
-        """The Solution of the forward model at ``params`` (ttt_min, tk_deg, speed, fl), without optimisation:
-        every section as ``solve`` gives it, ``solver.status`` = ``status``, 0 iterations."""
-        return self.solution(self.nlp.evaluate(params, status=status))
+    def evaluate(self, params, *, t_ex_s: float | None = None, status: str = "evaluated") -> Solution:
+        """The Solution of the forward model at ``params`` (the problem's ``param_names`` order), without
+        optimisation: every section as ``solve`` gives it, ``solver.status`` = ``status``, 0 iterations.
+        ``t_ex_s``: the fuel exhaustion time (default: the problem's, or the end of its window when free)."""
+        return self.solution(self.nlp.evaluate(params, t_ex_s, status=status))
 
     def solution(self, res: NlpResult) -> Solution:
         """The Solution document of one run of this solver's NLP."""

@@ -1,8 +1,9 @@
-"""A solved (or evaluated) trajectory in numbers: its state at any time, its glide, when its fuel runs out.
+"""A solved (or evaluated) trajectory in numbers: its state at any time, its descent, when its fuel runs out.
 
-:class:`Trajectory` wraps the node states of an :class:`~mh370nlp.nlp.transcription.NlpResult` and integrates
-between nodes with the NLP's own interval functions (``F`` for the powered flight, ``G`` for the glide), so every
-reported position is the transcription's, not an interpolation of it.
+:class:`Trajectory` wraps the node states of an :class:`~mh370nlp.nlp.transcription.NlpResult` (fixed nodes and
+powered tail to fuel exhaustion; the fitted descent) and integrates between nodes with the NLP's own interval
+functions, so every reported position is the transcription's, not an interpolation of it.  The descent is
+continued past the fit to the sea (the end point E).
 """
 
 from __future__ import annotations
@@ -13,20 +14,37 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
+from .glide import Glide
 from .timegrid import node_before
-from .transcription import Glide, NlpResult, TrajectoryNLP
+from .transcription import NlpResult, TrajectoryNLP
 
 
 @dataclass
 class Trajectory:
-    """The numbers of one run of ``nlp``: parameters, node states, and the glide from t7 to the sea."""
+    """The numbers of one run of ``nlp``: parameters, powered nodes to exhaustion, and the descent to the sea."""
 
     nlp: TrajectoryNLP
     result: NlpResult
     glide: Glide = field(init=False)
+    powered_t_s: np.ndarray = field(init=False)
+    powered_x: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
-        self.glide = self.nlp.glide(self.x7, self.params)
+        res, grid = self.result, self.nlp.time_grid
+        self.powered_t_s = np.concatenate([grid.nodes_s, grid.tail_nodes_s(res.t_ex_s)])
+        self.powered_x = np.hstack([res.nodes_x, res.tail_x])
+        self.glide = self._descent()
+
+    def _descent(self) -> Glide:
+        """The fitted descent's nodes, continued to the sea."""
+        res, nlp = self.result, self.nlp
+        glide = nlp.glide(res.x_ex, self.params, res.t_ex_s)
+        if not res.descent_x.shape[1]:
+            return glide
+        t_d = nlp.time_grid.descent_nodes_s(res.t_ex_s)
+        rest = nlp.glide(None, self.params, float(t_d[-1]), q=glide.q, g_from=res.descent_x[:, -1])
+        return Glide(glide.q, np.concatenate([[res.t_ex_s], t_d, rest.t_s[1:]]),
+                     np.hstack([glide.x[:, :1], res.descent_x, rest.x[:, 1:]]))  # fmt: skip
 
     # ----------------------------------------------------------------------------------- views
     @property
@@ -34,12 +52,20 @@ class Trajectory:
         return self.result.params
 
     @property
-    def nodes_t_s(self) -> np.ndarray:
-        return self.nlp.time_grid.nodes_s
+    def named_params(self) -> dict:
+        return self.nlp.model.named(list(self.params))
 
     @property
-    def nodes_x(self) -> np.ndarray:
-        return self.result.nodes_x
+    def t_ex_s(self) -> float:
+        return self.result.t_ex_s
+
+    @property
+    def t7_s(self) -> float:
+        return self.nlp.time_grid.t7_s
+
+    @property
+    def x_ex(self) -> np.ndarray:
+        return self.result.x_ex
 
     @property
     def glide_t_s(self) -> np.ndarray:
@@ -55,30 +81,22 @@ class Trajectory:
 
     @property
     def t_end_s(self) -> float:
-        """When the glide reaches the sea (the end point E)."""
+        """When the descent reaches the sea (the end point E)."""
         return float(self.glide.t_s[-1])
-
-    @property
-    def t7_s(self) -> float:
-        return self.nlp.time_grid.t7_s
-
-    @property
-    def x7(self) -> np.ndarray:
-        return self.result.nodes_x[:, -1]
 
     # --------------------------------------------------------------------------------- states
     def state_at(self, t_s: float) -> np.ndarray:
-        """Powered-flight state at any time in [t0, t7], integrated from the node before it."""
-        grid = self.nlp.time_grid
-        k = grid.interval_before(t_s)
-        x = self.nodes_x[:, k]
-        dt = t_s - grid.nodes_s[k]
+        """Powered-flight state at any time from the start to fuel exhaustion, from the node before it."""
+        k = node_before(self.powered_t_s, t_s)
+        x = self.powered_x[:, k]
+        dt = t_s - self.powered_t_s[k]
         if dt <= 1e-9:
             return x.copy()
-        return np.array(self.nlp.F(x, self.params, grid.nodes_s[k], dt / grid.steps_per_interval)).ravel()
+        nsub = self.nlp.time_grid.steps_per_interval
+        return np.array(self.nlp.F(x, self.params, self.powered_t_s[k], dt / nsub)).ravel()
 
     def glide_at(self, t_s: float) -> np.ndarray:
-        """Glide state (lat_deg, lon_deg, h_m, dist_m) at any time of the glide."""
+        """Descent state (lat_deg, lon_deg, h_m, dist_m) at any time of the descent."""
         k = node_before(self.glide.t_s, t_s)
         g = self.glide.x[:, k]
         dt = t_s - self.glide.t_s[k]
@@ -86,11 +104,14 @@ class Trajectory:
             return g.copy()
         return np.array(self.nlp.G(g, self.glide.q, self.glide.t_s[k], dt / self.nlp.glide_substeps)).ravel()
 
+    def point_at(self, t_s: float) -> np.ndarray:
+        """(lat_deg, lon_deg) at any time: powered before exhaustion, descending after."""
+        return (self.state_at(t_s) if t_s <= self.t_ex_s + 1e-6 else self.glide_at(t_s))[:2]
+
     def extend(self, t_to: float) -> np.ndarray:
-        """The powered flight continued beyond t7 to ``t_to`` (to find when the fuel runs out)."""
-        grid = self.nlp.time_grid
-        nsub, h_max = grid.steps_per_interval, self.nlp.opt.max_step_s
-        x, t = self.x7.copy(), self.t7_s
+        """The powered flight continued beyond exhaustion to ``t_to`` (to find when the fuel runs out)."""
+        nsub, h_max = self.nlp.time_grid.steps_per_interval, self.nlp.opt.max_step_s
+        x, t = self.x_ex.copy(), self.t_ex_s
         while t < t_to - 1e-9:
             dt = min(nsub * h_max, t_to - t)
             x = np.array(self.nlp.F(x, self.params, t, dt / nsub)).ravel()
@@ -99,27 +120,29 @@ class Trajectory:
 
     def fuel_exhaustion_s(self) -> float:
         """Time (s after the epoch) at which the modelled fuel reaches zero."""
-        f7 = float(self.x7[3])
-        if abs(f7) < 1e-9:
-            return self.t7_s
-        if f7 < 0:
-            fuel = self.nodes_x[3]
+        f_ex = float(self.x_ex[3])
+        if abs(f_ex) < 1e-9:
+            return self.t_ex_s
+        if f_ex < 0:
+            fuel = self.powered_x[3]
             k = int(np.argmax(fuel <= 0.0))
-            a, b = self.nodes_t_s[max(k - 1, 0)], self.nodes_t_s[k]
+            a, b = self.powered_t_s[max(k - 1, 0)], self.powered_t_s[k]
             return brentq(lambda t: self.state_at(t)[3], a, b, xtol=0.01)
-        # fuel left at t7: fly on (winds clamped to the grid) until it runs out
-        grid = self.nlp.time_grid
-        burn_t = -float(self.nlp.F(self.x7, self.params, self.t7_s, 1.0)[3] - f7)  # t per nsub seconds of flight
-        guess = f7 / max(burn_t / grid.steps_per_interval, 1e-9)
-        t_hi = self.t7_s + 1.5 * guess + 600.0
+        # fuel left at exhaustion: fly on (winds clamped to the grid) until it runs out
+        nsub = self.nlp.time_grid.steps_per_interval
+        burn_t = -float(self.nlp.F(self.x_ex, self.params, self.t_ex_s, 1.0)[3] - f_ex)  # t per nsub s of flight
+        guess = f_ex / max(burn_t / nsub, 1e-9)
+        t_hi = self.t_ex_s + 1.5 * guess + 600.0
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return brentq(lambda t: self.extend(t)[3], self.t7_s, t_hi, xtol=0.01)
+            return brentq(lambda t: self.extend(t)[3], self.t_ex_s, t_hi, xtol=0.01)
 
     def glide_locus(self, turn_rates_deg_s) -> list[tuple[float, Glide]]:
-        """(turn rate, glide) for each constant turn rate of the locus E* (the same descent)."""
-        return [(float(r), self.nlp.glide(self.x7, self.params, turn_rate_deg_s=r)) for r in turn_rates_deg_s]
+        """(turn rate, descent) for each constant turn rate of the locus E*: the same descent from exhaustion."""
+        return [(float(r), self.nlp.glide(self.x_ex, self.params, self.t_ex_s, turn_rate_deg_s=r))
+                for r in turn_rates_deg_s]  # fmt: skip
 
-    def calm_nodes(self) -> np.ndarray:
-        """Node states of the same parameters with the wind switched off (temperature kept)."""
-        return self.nlp.simulate(self.params, calm=True)
+    def calm_points(self):
+        """The observations' points for the same parameters with the wind switched off (temperature kept)."""
+        X, XT, GD, q = self.nlp.simulate(self.params, self.t_ex_s, calm=True)
+        return self.nlp.points_of(self.params, X, XT, GD, q)

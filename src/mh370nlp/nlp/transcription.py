@@ -6,25 +6,23 @@ solver object, never the symbolic graph.  How the hypothesis is stated (the rate
 apart from how it is transcribed here (rockit's split).
 
 Time grid
-    :class:`~mh370nlp.nlp.timegrid.TimeGrid`: nodes at the radar fix, every fitted observation and t7, intervals
-    of ``steps_per_interval`` RK4 steps of at most ``max_step_s``.  One CasADi function integrates an interval;
-    it is ``map``-ped over all intervals.
+    :class:`~mh370nlp.nlp.timegrid.TimeGrid`: fixed nodes from the radar fix, a powered tail to fuel exhaustion
+    t_ex, and (when t_ex can come before the last fitted observation) an unpowered descent to it; intervals of
+    ``steps_per_interval`` RK4 steps of at most ``max_step_s``.  One CasADi function integrates an interval; it is
+    ``map``-ped over the fixed intervals.
 Decision variables
-    ``w = (p, X, b)``: the parameters ``p = (ttt_min, tk_deg, speed, fl)`` (a parameter held fixed has equal
-    bounds: FL by default), the state at every node ``X`` (4 x (N+1)), and the BFO bias ``b`` (fixed unless the
-    BFO is fitted).
+    ``w = (p, t_ex, X, XT, GD, b)``: the parameters ``p`` (the model's ``param_names``; a parameter held fixed has
+    equal bounds: FL by default), the exhaustion time (fixed unless free), the states at the fixed nodes ``X``, at
+    the tail's ``XT`` and the descent's ``GD``, and the BFO bias ``b`` (fixed unless the BFO is fitted).
 Constraints
-    the start state (its fuel from the 17:07 -> 18:22 bookkeeping, which depends on FL and speed), continuity at
-    every node, and fuel exhaustion at t7 (hard by default).
+    the start state (its fuel from the bookkeeping), continuity at every node, the descent's start at the
+    exhaustion state, and fuel exhaustion at t_ex (hard by default).
 Objective
-    the sum of squared residuals (``"arc-distance"``: km^2, so epsilon = sqrt(objective)), plus the soft fuel
-    term when the fuel constraint is soft.
+    the sum of squared residuals (``"arc-distance"``: km^2, so epsilon = sqrt(objective)), plus the soft fuel term.
 
-The glide after t7 fits no observation, so it is not part of the NLP: :meth:`TrajectoryNLP.glide` integrates it
-from the solved t7 state with the same RK4 function builder.
-
-Public seams for other layers (the grid search, the reports): :attr:`TrajectoryNLP.time_grid`, :meth:`simulate`,
-:meth:`glide`, :meth:`start_state_numeric`, :attr:`residual_function` and :meth:`residuals_at`.
+The descent after the fit (to the sea) fits no observation: :meth:`TrajectoryNLP.glide` integrates it in numbers.
+Public seams for other layers (the grid search, the reports, the covariance): :attr:`time_grid`, :attr:`F`,
+:meth:`simulate`, :meth:`decision_vector`, :attr:`residual_function`, :meth:`residuals_at`, :meth:`glide`.
 """
 
 from __future__ import annotations
@@ -36,23 +34,19 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from ..core.constants import BFO_BIAS_HZ
 from ..core.errors import SolveError
 from ..inputs.model import Solver as SolverDefaults
-from ..models.atmosphere import fl_to_m
 from ..models.dynamics import FlightModel
 from ..models.integrate import rk4
-from .objective import Residuals
-from .timegrid import TimeGrid
+from .glide import Glide, glide_to_sea
+from .objective import Residuals, cruise_point, glide_point
+from .timegrid import AT_END, TimeGrid
 
 IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-PARAM_NAMES = ("ttt_min", "tk_deg", "speed", "fl")
-NX = 4  # powered-flight state: lat_deg, lon_deg, track_deg, fuel_t
-NP = 4  # parameters
-NG = 4  # glide state: lat_deg, lon_deg, h_m, dist_m
-NQ = 5  # glide parameters: heading0_deg, turn_rate_deg_s, mass_kg, t_start_s, sink_m_s
+NG = 4  # descent state: lat_deg, lon_deg, h_m, dist_m
+NQ = 5  # descent parameters: heading0_deg, turn_rate_deg_s, mass_kg, t_start_s, sink_m_s
 
 
 @dataclass(frozen=True)
@@ -75,23 +69,6 @@ class TranscriptionOptions:
     jacobian: str = "blocks"  # "blocks" (per-interval Jacobians) | "ad" (CasADi's AD of the whole map)
 
 
-@dataclass(frozen=True)
-class Glide:
-    """A glide in numbers: its parameters ``q`` (see FlightModel.glide_rates), node times and states (4, n)."""
-
-    q: np.ndarray
-    t_s: np.ndarray
-    x: np.ndarray
-
-    @property
-    def end(self) -> np.ndarray:
-        return self.x[:, -1]
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.t_s[-1] - self.t_s[0])
-
-
 @dataclass
 class NlpResult:
     """What one IPOPT run (or one forward evaluation) returns: numbers only."""
@@ -102,9 +79,50 @@ class NlpResult:
     wall_time_s: float
     objective: float
     params: np.ndarray
-    nodes_x: np.ndarray  # (4, N+1) on the NLP's time grid
+    t_ex_s: float
+    nodes_x: np.ndarray  # (nx, N+1) at the fixed nodes
+    tail_x: np.ndarray  # (nx, k_tail) at the tail's nodes (the last is the exhaustion state)
+    descent_x: np.ndarray  # (4, k_descent) at the fitted descent's nodes
     start: dict = field(default_factory=dict)
     bfo_bias_hz: float = BFO_BIAS_HZ
+
+    @property
+    def x_ex(self) -> np.ndarray:
+        """The state at fuel exhaustion."""
+        return self.tail_x[:, -1] if self.tail_x.shape[1] else self.nodes_x[:, -1]
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where each block of the decision vector lies."""
+
+    np: int
+    nx: int
+    n_fixed: int  # fixed nodes (N + 1)
+    n_tail: int
+    n_descent: int
+
+    @property
+    def size(self) -> int:
+        return self.np + 1 + self.nx * (self.n_fixed + self.n_tail) + NG * self.n_descent + 1
+
+    def split(self, w):
+        """(p, t_ex, X, XT, GD, bias) of a decision vector (MX or NumPy)."""
+        i = self.np
+        p, t_ex = w[0:i], w[i]
+        i += 1
+        X = _reshape(w[i : i + self.nx * self.n_fixed], self.nx, self.n_fixed)
+        i += self.nx * self.n_fixed
+        XT = _reshape(w[i : i + self.nx * self.n_tail], self.nx, self.n_tail)
+        i += self.nx * self.n_tail
+        GD = _reshape(w[i : i + NG * self.n_descent], NG, self.n_descent)
+        return p, t_ex, X, XT, GD, w[self.size - 1]
+
+
+def _reshape(v, rows: int, cols: int):
+    if isinstance(v, ca.MX | ca.SX | ca.DM):
+        return ca.reshape(v, rows, cols)
+    return np.asarray(v).reshape(cols, rows).T
 
 
 class TrajectoryNLP:
@@ -133,14 +151,16 @@ class TrajectoryNLP:
         self.bounds = dict(bounds)
         if not residuals.observations:
             raise SolveError("no observation after the start time: nothing to fit")
-        self.F = self.interval_function(self.weather)
-        self.G = self.glide_function(self.weather)
+        self.layout = _Layout(model.n_params, model.nx, len(grid.nodes_s), grid.tail_intervals, grid.descent_intervals)
+        self.F = self.interval_function(weather)
+        self.FD = self.descent_function(weather)
+        self.G = self.glide_function(weather)
         self._calm: dict[str, ca.Function] = {}
         self._sim = self.F.mapaccum("simulate", grid.n_intervals)
-        n = grid.n_intervals
-        ps, Xs, bs = ca.MX.sym("p", NP), ca.MX.sym("X", NX, n + 1), ca.MX.sym("bfo_bias_hz")
-        r = self._residual_expr([ps[i] for i in range(NP)], Xs, bs)
-        self.residual_function = ca.Function("residuals", [ps, Xs, bs], [r], ["p", "X", "bfo_bias_hz"], ["r"])
+        w = ca.MX.sym("w", self.layout.size)
+        g_path, x_ex, r = self._path_expr(w, self.weather)
+        self.residual_function = ca.Function("residuals", [w], [r], ["w"], ["r"])
+        self._expr = (w, g_path, x_ex, r)
         self.solver = None  # the IPOPT instance, built on the first solve (a forward evaluation needs none)
         self.build_time_s = time.perf_counter() - t_build
 
@@ -154,8 +174,14 @@ class TrajectoryNLP:
     # ----------------------------------------------------------------------------- functions
     def interval_function(self, weather, name: str = "interval") -> ca.Function:
         """x_{k+1} = F(x_k, p, t0, h): ``steps_per_interval`` RK4 steps of the powered flight."""
-        return _rk4_function(name, self.model.rates, NX, NP, weather, self.opt.steps_per_interval, ("x", "p", "xf"),
+        m = self.model
+        return _rk4_function(name, m.rates, m.nx, m.n_params, weather, self.opt.steps_per_interval, ("x", "p", "xf"),
                              self.opt.function_options)  # fmt: skip
+
+    def descent_function(self, weather, name: str = "descent") -> ca.Function:
+        """g_{k+1} = FD(g_k, q, t0, h): ``steps_per_interval`` RK4 steps of the fitted descent."""
+        return _rk4_function(name, self.model.glide_rates, NG, NQ, weather, self.opt.steps_per_interval,
+                             ("g", "q", "gf"), {})  # fmt: skip
 
     @property
     def glide_substeps(self) -> int:
@@ -163,16 +189,17 @@ class TrajectoryNLP:
         return max(1, math.ceil(self.opt.glide_interval_s / self.opt.max_step_s - 1e-9))
 
     def glide_function(self, weather, name: str = "glide") -> ca.Function:
-        """g_{k+1} = G(g_k, q, t0, h): ``glide_substeps`` RK4 steps of the glide."""
+        """g_{k+1} = G(g_k, q, t0, h): ``glide_substeps`` RK4 steps of the glide to the sea."""
         return _rk4_function(name, self.model.glide_rates, NG, NQ, weather, self.glide_substeps, ("g", "q", "gf"), {})
 
     def _calm_functions(self) -> dict[str, ca.Function]:
-        """The interval and glide integrators with the wind switched off (temperature kept), built on first use."""
+        """The integrators with the wind switched off (temperature kept), built on first use."""
         if not self._calm:
             calm = self.weather.without_wind()
             F = self.interval_function(calm, "interval_calm")
             self._calm = {"F": F, "sim": F.mapaccum("simulate_calm", self.time_grid.n_intervals),
-                          "G": self.glide_function(calm, "glide_calm")}  # fmt: skip
+                          "FD": self.descent_function(calm, "descent_calm"),
+                          "G": self.glide_function(calm, "glide_calm"), "weather": calm}  # fmt: skip
         return self._calm
 
     def start_state_numeric(self, params) -> np.ndarray:
@@ -182,27 +209,72 @@ class TrajectoryNLP:
             x0 = self.model.start_state(list(params), self.weather.with_policy("clamp"))
         return np.array([np.asarray(v, dtype=float) for v in x0], dtype=float)
 
+    # ------------------------------------------------------------------------------ the path
+    def _tail_times(self, t_ex):
+        """(t0 of each tail interval, step of each) for exhaustion at ``t_ex`` (any backend)."""
+        grid, k = self.time_grid, self.time_grid.tail_intervals
+        dt = (t_ex - grid.t_a_s) / max(k, 1)
+        return [grid.t_a_s + j * dt for j in range(k)], dt / grid.steps_per_interval
+
+    def _descent_times(self, t_ex):
+        grid, k = self.time_grid, self.time_grid.descent_intervals
+        dt = (grid.t_b_s - t_ex) / max(k, 1)
+        return [t_ex + j * dt for j in range(k)], dt / grid.steps_per_interval
+
+    def _points(self, p, X, x_ex, GD, q, weather):
+        """The kinematic point of every observation: a fixed node, or the end of the descent (or of the tail)."""
+        grid, model = self.time_grid, self.model
+        pts = []
+        for o, k in zip(self.residuals.observations, grid.obs_node, strict=True):
+            if k != AT_END:
+                pts.append(cruise_point(model, o.time_s, [X[i, k] for i in range(model.nx)], p, weather))
+            elif grid.descent_intervals:
+                pts.append(glide_point(model, o.time_s, [GD[i, -1] for i in range(NG)], q, weather))
+            else:
+                pts.append(cruise_point(model, o.time_s, x_ex, p, weather))
+        return pts
+
+    def _path_expr(self, w, weather):
+        """(continuity of the tail and the descent, the exhaustion state, the residuals) of a symbolic ``w``."""
+        m, lay = self.model, self.layout
+        p, t_ex, X, XT, GD, bias = lay.split(w)
+        pl = [p[i] for i in range(lay.np)]
+        g = []
+        prev = X[:, -1]
+        t0s, h = self._tail_times(t_ex)
+        for j, t0 in enumerate(t0s):
+            g.append(XT[:, j] - self.F(prev, p, t0, h))
+            prev = XT[:, j]
+        x_ex = [prev[i] for i in range(m.nx)]
+        g0, q = m.glide_start(t_ex, x_ex, pl, weather)
+        q = ca.vertcat(*q)
+        prev = ca.vertcat(*g0)
+        t0s, h = self._descent_times(t_ex)
+        for j, t0 in enumerate(t0s):
+            g.append(GD[:, j] - self.FD(prev, q, t0, h))
+            prev = GD[:, j]
+        r = ca.vertcat(*self.residuals(self._points(pl, X, x_ex, GD, [q[i] for i in range(NQ)], weather), bias))
+        return g, x_ex, r
+
     # ----------------------------------------------------------------------------------- NLP
     def _build_nlp(self):
-        grid, n = self.time_grid, self.time_grid.n_intervals
-        nx = NX * (n + 1)
-        self._nw = NP + nx + 1  # w = (p, node states, BFO bias)
-        w = ca.MX.sym("w", self._nw)
-        p, X, bias = w[0:NP], ca.reshape(w[NP : NP + nx], NX, n + 1), w[self._nw - 1]
-        pl = [p[i] for i in range(NP)]
-        x0 = self.model.start_state(pl, self.weather)
-
-        Fm = self.F.map(n, self.opt.map_mode, self.opt.map_workers) if self.opt.map_mode != "serial" else self.F.map(n)
-        t0s, hs = ca.DM(grid.nodes_s[:-1]).T, ca.DM(grid.step_s).T
-        Xn = Fm(X[:, :-1], ca.repmat(p, 1, n), t0s, hs)
-        g = [X[:, 0] - ca.vertcat(*x0), ca.vec(X[:, 1:] - Xn)]
-        fuel7 = X[3, n]
+        grid, lay, n = self.time_grid, self.layout, self.time_grid.n_intervals
+        w, g_path, x_ex, r = self._expr
+        p, _, X, _, _, _ = lay.split(w)
+        x0 = self.model.start_state([p[i] for i in range(lay.np)], self.weather)
+        g = [X[:, 0] - ca.vertcat(*x0)]
+        if n:
+            mode = self.opt.map_mode
+            Fm = self.F.map(n, mode, self.opt.map_workers) if mode != "serial" else self.F.map(n)
+            Xn = Fm(X[:, :-1], ca.repmat(p, 1, n), ca.DM(grid.nodes_s[:-1]).T, ca.DM(grid.step_s).T)
+            g.append(ca.vec(X[:, 1:] - Xn))
+        g += g_path
+        fuel_ex = x_ex[3]
         if self.fuel_mode == "hard":
-            g.append(fuel7)
-        r = self._residual_expr(pl, X, bias)
+            g.append(fuel_ex)
         obj = ca.sumsqr(r)
         if self.fuel_mode == "soft":
-            obj = obj + self.fuel_weight * fuel7**2
+            obj = obj + self.fuel_weight * fuel_ex**2
         G = ca.vertcat(*g)
         opts = {
             "ipopt.print_level": self.opt.print_level,
@@ -217,41 +289,38 @@ class TrajectoryNLP:
         }
         if self.opt.hessian == "gauss-newton":
             opts["ipopt.hessian_approximation"] = "exact"
-            rr = ca.vertcat(r, math.sqrt(self.fuel_weight) * fuel7) if self.fuel_mode == "soft" else r
+            rr = ca.vertcat(r, math.sqrt(self.fuel_weight) * fuel_ex) if self.fuel_mode == "soft" else r
             opts["hess_lag"] = _gauss_newton_hessian(w, rr, G.numel())
-        if self.opt.jacobian == "blocks":
+        if self.opt.jacobian == "blocks" and n:
             opts["jac_g"] = self._block_jacobian(w, g)
         self.solver = ca.nlpsol("mh370", "ipopt", {"x": w, "f": obj, "g": G}, opts)
         self._ng = G.numel()
 
-    def _residual_expr(self, pl, X, bias):
-        states = [[X[i, k] for i in range(NX)] for k in self.time_grid.obs_node]
-        return ca.vertcat(*self.residuals(states, pl, self.weather, bias))
-
     def _block_jacobian(self, w, g) -> ca.Function:
         """The constraint Jacobian assembled from per-interval blocks.
 
-        Each shooting interval's Jacobian d x_{k+1} / d(x_k, p) comes from one SX function that returns the
-        end state and its 4 x 8 Jacobian together (mapped over the intervals), so the weather interpolant's
+        Each fixed shooting interval's Jacobian d x_{k+1} / d(x_k, p) comes from one SX function that returns
+        the end state and its Jacobian together (mapped over the intervals), so the weather interpolant's
         derivatives are evaluated once per RK4 stage instead of once per AD direction of the whole map.
         The continuity rows are linear in (x_k, x_{k+1}, p) given those blocks; CasADi's AD handles the rest
-        (start state, fuel), which is small."""
-        grid, n = self.time_grid, self.time_grid.n_intervals
-        nx = NX * (n + 1)
-        p, X = w[0:NP], ca.reshape(w[NP : NP + nx], NX, n + 1)
-        xs, ps, t0, h = ca.SX.sym("x", NX), ca.SX.sym("p", NP), ca.SX.sym("t0"), ca.SX.sym("h")
+        (start state, tail, descent, fuel), which is small."""
+        grid, lay, n = self.time_grid, self.layout, self.time_grid.n_intervals
+        nx, npar = lay.nx, lay.np
+        p, _, X, _, _, _ = lay.split(w)
+        xs, ps, t0, h = ca.SX.sym("x", nx), ca.SX.sym("p", npar), ca.SX.sym("t0"), ca.SX.sym("h")
         xf = self.F(xs, ps, t0, h)
         JF = ca.Function("interval_jac", [xs, ps, t0, h], [xf, ca.jacobian(xf, ca.vertcat(xs, ps))])
         XF, JJ = JF.map(n)(X[:, :-1], ca.repmat(p, 1, n), ca.DM(grid.nodes_s[:-1]).T, ca.DM(grid.step_s).T)
         # A surrogate linear in a dummy copy of w has exactly the blocks as its Jacobian.
-        wd = ca.MX.sym("wd", self._nw)
-        pd, Xd = wd[0:NP], ca.reshape(wd[NP : NP + nx], NX, n + 1)
+        wd = ca.MX.sym("wd", lay.size)
+        pd, _, Xd, _, _, _ = lay.split(wd)
+        width = nx + npar
         lin = []
         for k in range(n):
-            blk = JJ[:, 2 * NX * k : 2 * NX * (k + 1)]
-            lin.append(Xd[:, k + 1] - ca.mtimes(blk[:, 0:NX], Xd[:, k]) - ca.mtimes(blk[:, NX : 2 * NX], pd))
+            blk = JJ[:, width * k : width * (k + 1)]
+            lin.append(Xd[:, k + 1] - ca.mtimes(blk[:, 0:nx], Xd[:, k]) - ca.mtimes(blk[:, nx:width], pd))
         j_cont = ca.jacobian(ca.vertcat(*lin), wd)
-        others = [g[0], *g[2:]]  # start state, then the fuel constraint when hard
+        others = [g[0], *g[2:]]  # the start state, then the tail, the descent and the fuel
         jac_rows = [ca.jacobian(others[0], w), j_cont] + [ca.jacobian(gi, w) for gi in others[1:]]
         g_all = ca.vertcat(others[0], ca.vec(X[:, 1:] - XF), *others[1:])
         return ca.Function(
@@ -267,120 +336,131 @@ class TrajectoryNLP:
         return self.residuals.bfo_bias_prior_hz
 
     # ----------------------------------------------------------------------------- evaluation
-    def simulate(self, params, calm: bool = False) -> np.ndarray:
-        """Node states (4, N+1) of a forward simulation of ``params`` (no optimisation)."""
+    def default_t_ex(self) -> float:
+        """The exhaustion time of a forward evaluation when none is given: the window's end (t7 by default)."""
+        return self.time_grid.exhaustion_s[1]
+
+    def simulate(self, params, t_ex: float | None = None, calm: bool = False):
+        """A forward simulation of ``params``: (X fixed nodes, XT tail nodes, GD descent nodes, q descent params)."""
         p = np.asarray(params, dtype=float)
         grid = self.time_grid
+        t_ex = self.default_t_ex() if t_ex is None else float(t_ex)
+        fns = self._calm_functions() if calm else {"sim": self._sim, "F": self.F, "FD": self.FD,
+                                                   "weather": self.weather}  # fmt: skip
         x0 = self.start_state_numeric(p)
-        sim = self._calm_functions()["sim"] if calm else self._sim
-        xs = np.array(sim(x0, np.tile(p[:, None], (1, grid.n_intervals)), grid.nodes_s[:-1][None, :],
-                          grid.step_s[None, :]))  # fmt: skip
-        return np.hstack([x0[:, None], xs])
-
-    def residuals_at(self, params, X, bfo_bias_hz: float | None = None) -> np.ndarray:
-        """The residual vector (numbers) of node states ``X`` and ``params``."""
-        bias = self.bfo_bias_prior_hz if bfo_bias_hz is None else bfo_bias_hz
-        return np.asarray(self.residual_function(np.asarray(params, float), X, bias)).ravel()
-
-    def objective_at(self, params, X, bfo_bias_hz: float | None = None) -> float:
-        """The NLP's objective at a point (the soft fuel term included)."""
-        r = self.residuals_at(params, X, bfo_bias_hz)
-        obj = float(r @ r)
-        if self.fuel_mode == "soft":
-            obj += self.fuel_weight * float(X[3, -1]) ** 2
-        return obj
-
-    def glide(self, x7, params, turn_rate_deg_s: float = 0.0, calm: bool = False) -> Glide:
-        """The glide from the t7 state to the sea, at a constant turn rate (the model's descent)."""
-        model, t7 = self.model, self.time_grid.t7_s
-        weather = (self.weather.without_wind() if calm else self.weather).with_policy("clamp")
+        if grid.n_intervals:
+            xs = np.array(fns["sim"](x0, np.tile(p[:, None], (1, grid.n_intervals)), grid.nodes_s[:-1][None, :],
+                                     grid.step_s[None, :]))  # fmt: skip
+            X = np.hstack([x0[:, None], xs])
+        else:
+            X = x0[:, None]
+        prev, tail = X[:, -1], []
+        t0s, h = self._tail_times(t_ex)
+        for t0 in t0s:
+            prev = np.array(fns["F"](prev, p, t0, h)).ravel()
+            tail.append(prev)
+        XT = np.array(tail).T if tail else np.zeros((self.layout.nx, 0))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            fd = model.flight_data(t7, list(x7), list(params), weather)
-        h7 = float(fl_to_m(params[3]))
-        duration = model.glide_duration_s
-        sink = h7 / duration if duration > 0 else 0.0
-        q = np.array([float(fd["heading_deg"]), turn_rate_deg_s, model.aircraft.mass_kg(max(float(x7[3]), 0.0)), t7,
-                      sink])  # fmt: skip
+            g0, q = self.model.glide_start(t_ex, list(prev), list(p), fns["weather"].with_policy("clamp"))
+        q = np.array([float(v) for v in q])
+        g, desc = np.array([float(v) for v in g0]), []
+        t0s, h = self._descent_times(t_ex)
+        for t0 in t0s:
+            g = np.array(fns["FD"](g, q, t0, h)).ravel()
+            desc.append(g)
+        GD = np.array(desc).T if desc else np.zeros((NG, 0))
+        return X, XT, GD, q
+
+    def points_of(self, params, X, XT, GD, q) -> list:
+        """The observations' kinematic points of simulated nodes (numbers; velocities on demand)."""
+        x_ex = XT[:, -1] if XT.shape[1] else X[:, -1]
+        weather = self.weather.with_policy("clamp")
+        return self._points(list(params), X, list(x_ex), GD, list(q), weather)
+
+    def decision_vector(self, params, t_ex, X, XT, GD, bfo_bias_hz: float | None = None) -> np.ndarray:
+        bias = self.bfo_bias_prior_hz if bfo_bias_hz is None else bfo_bias_hz
+        return np.concatenate([np.asarray(params, float), [t_ex], X.T.ravel(), XT.T.ravel(), GD.T.ravel(), [bias]])
+
+    def residuals_at(self, w) -> np.ndarray:
+        """The residual vector (numbers) at a decision vector."""
+        return np.asarray(self.residual_function(w)).ravel()
+
+    def objective_at(self, w, fuel_ex_t: float) -> float:
+        """The NLP's objective at a decision vector (the soft fuel term included)."""
+        r = self.residuals_at(w)
+        obj = float(r @ r)
+        if self.fuel_mode == "soft":
+            obj += self.fuel_weight * float(fuel_ex_t) ** 2
+        return obj
+
+    def glide(self, x_from, params, t_from: float, *, q=None, g_from=None, turn_rate_deg_s: float = 0.0,
+              calm: bool = False) -> Glide:  # fmt: skip
+        """The descent to the sea from fuel exhaustion (state ``x_from`` at ``t_from``), or, given the descent's
+        ``q`` and its state ``g_from`` at ``t_from``, its continuation; at a constant turn rate (the locus E*)."""
+        model = self.model
+        weather = self._calm_functions()["weather"] if calm else self.weather
+        if q is None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                g0, q = model.glide_start(t_from, list(x_from), list(params), weather.with_policy("clamp"),
+                                          turn_rate_deg_s=turn_rate_deg_s)  # fmt: skip
+            g_from = [float(v) for v in g0]
+        q = np.array([float(v) for v in q])
+        q[1] = turn_rate_deg_s
+        t_sea = q[3] + model.glide_duration_s
         G = self._calm_functions()["G"] if calm else self.G
-        nsub, step = self.glide_substeps, self.opt.glide_interval_s
-
-        def advance(g, t, dt):
-            return np.array(G(g, q, t, dt / nsub)).ravel()
-
-        g, t = np.array([x7[0], x7[1], h7, 0.0], dtype=float), t7
-        times, states = [t], [g]
-        if model.glide_descent == "paper":  # the sink rate brings it to the sea at t7 + duration exactly
-            n = max(1, math.ceil(duration / step - 1e-9)) if duration > 0 else 0
-            for _ in range(n):
-                dt = min(step, t7 + duration - t)
-                g, t = advance(g, t, dt), t + dt
-                times.append(t), states.append(g)
-            states[-1] = states[-1].copy()
-            states[-1][2] = 0.0  # the rounding of the last step: the descent ends at the surface
-            return Glide(q, np.array(times), np.array(states).T)
-        while g[2] > 0.0:
-            if t - t7 > self.opt.glide_max_s:
-                raise SolveError(f"the best-glide descent from FL{float(params[3]):g} has not reached the sea "
-                                 f"{self.opt.glide_max_s / 3600:g} h after t7")  # fmt: skip
-            g_next = advance(g, t, step)
-            if g_next[2] > 0.0:
-                g, t = g_next, t + step
-            else:  # the last, partial interval: where the descent reaches h = 0
-                dt = brentq(lambda d, g0=g, t0=t: advance(g0, t0, d)[2], 0.0, step, xtol=1e-3)
-                g, t = advance(g, t, dt), t + dt
-                g[2] = 0.0
-            times.append(t), states.append(g)
-        return Glide(q, np.array(times), np.array(states).T)
+        return glide_to_sea(G, self.glide_substeps, model.glide_descent, g_from, q, t_from, t_sea,
+                            interval_s=self.opt.glide_interval_s, max_s=self.opt.glide_max_s)  # fmt: skip
 
     # --------------------------------------------------------------------------------- solving
-    def solve(self, start: dict) -> NlpResult:
-        """Solve from ``start`` (keys ttt_min, tk_deg, speed, fl).  Parameters with equal bounds stay fixed."""
-        self.build()
-        p0 = np.array([float(start[k]) for k in PARAM_NAMES])
-        lb, ub = np.full(self._nw, -np.inf), np.full(self._nw, np.inf)
-        for i, k in enumerate(PARAM_NAMES):
+    def _start_vector(self, start: dict):
+        names = self.model.param_names
+        p0 = np.array([float(start[k]) for k in names])
+        lay = self.layout
+        lb, ub = np.full(lay.size, -np.inf), np.full(lay.size, np.inf)
+        for i, k in enumerate(names):
             lo, hi = self.bounds[k]
             lb[i], ub[i] = lo, hi
             p0[i] = min(max(p0[i], lo), hi)
+        lo, hi = self.time_grid.exhaustion_s
+        lb[lay.np], ub[lay.np] = lo, hi
+        t_ex = min(max(float(start.get("t_ex_s", hi)), lo), hi)
         b0, sb = self.bfo_bias_prior_hz, self.residuals.bfo_bias_sigma_hz
         lb[-1], ub[-1] = (b0 - 10 * sb, b0 + 10 * sb) if self.fits_bfo else (b0, b0)
-        X0 = self.simulate(p0)
-        w0 = np.concatenate([p0, X0.T.ravel(), [b0]])
+        X, XT, GD, _ = self.simulate(p0, t_ex)
+        return self.decision_vector(p0, t_ex, X, XT, GD, b0), lb, ub
+
+    def _result(self, wopt, **kw) -> NlpResult:
+        p, t_ex, X, XT, GD, bias = self.layout.split(np.asarray(wopt, dtype=float))
+        return NlpResult(params=np.array(p), t_ex_s=float(t_ex), nodes_x=X, tail_x=XT, descent_x=GD,
+                         bfo_bias_hz=float(bias), **kw)  # fmt: skip
+
+    def solve(self, start: dict) -> NlpResult:
+        """Solve from ``start`` (the parameters by name).  Parameters with equal bounds stay fixed."""
+        self.build()
+        w0, lb, ub = self._start_vector(start)
         t = time.perf_counter()
         sol = self.solver(x0=w0, lbx=lb, ubx=ub, lbg=np.zeros(self._ng), ubg=np.zeros(self._ng))
         wall = time.perf_counter() - t
         st = self.solver.stats()
         status = str(st.get("return_status", "unknown"))
-        wopt = np.array(sol["x"]).ravel()
-        return NlpResult(
-            success=bool(st.get("success", False)) and status in IPOPT_SUCCESS,
-            status=status,
-            iterations=int(st.get("iter_count", -1)),
-            wall_time_s=wall,
-            objective=float(sol["f"]),
-            params=wopt[:NP],
-            nodes_x=wopt[NP:-1].reshape(-1, NX).T,
-            start=dict(start),
-            bfo_bias_hz=float(wopt[-1]),
-        )
+        return self._result(np.array(sol["x"]).ravel(), success=bool(st.get("success", False)) and status in
+                            IPOPT_SUCCESS, status=status, iterations=int(st.get("iter_count", -1)), wall_time_s=wall,
+                            objective=float(sol["f"]), start=dict(start))  # fmt: skip
 
-    def evaluate(self, params, status: str = "evaluated") -> NlpResult:
+    def evaluate(self, params, t_ex: float | None = None, status: str = "evaluated") -> NlpResult:
         """The forward model at ``params`` as an :class:`NlpResult` (no optimisation; the BFO bias at its prior)."""
         p = np.asarray(params, dtype=float)
+        t_ex = self.default_t_ex() if t_ex is None else float(t_ex)
         t = time.perf_counter()
-        X = self.simulate(p)
-        return NlpResult(
-            success=True,
-            status=status,
-            iterations=0,
-            wall_time_s=time.perf_counter() - t,
-            objective=self.objective_at(p, X),
-            params=p,
-            nodes_x=X,
-            start=dict(zip(PARAM_NAMES, (float(v) for v in p), strict=True)),
-            bfo_bias_hz=self.bfo_bias_prior_hz,
-        )
+        X, XT, GD, _ = self.simulate(p, t_ex)
+        w = self.decision_vector(p, t_ex, X, XT, GD)
+        res = self._result(w, success=True, status=status, iterations=0, wall_time_s=0.0, objective=0.0,
+                           start=dict(zip(self.model.param_names, (float(v) for v in p), strict=True)))  # fmt: skip
+        res.objective = self.objective_at(w, res.x_ex[3])
+        res.wall_time_s = time.perf_counter() - t
+        return res
 
 
 def _rk4_function(name, rates, nx: int, nq: int, weather, nsub: int, names, options) -> ca.Function:

@@ -18,7 +18,7 @@ was clamped (``left_grid``).  Two evaluations of the same piecewise-multilinear 
 
 ``weather_eval="uvt"``
     :meth:`WeatherGrid.uvt` of the clamping copy, once per RK4 stage for all trajectories of a chunk
-    (the 4-D multilinear kernel, :mod:`mh370nlp.weather.kernel`: about 0.3 us per point).
+    (the 4-D multilinear kernel, :mod:`mh370nlp.core.multilinear`: about 0.3 us per point).
 ``weather_eval="fast"`` (the default; ``method="linear"`` grids only, smooth grids use ``uvt``)
     the same kernel, partially evaluated.  A chunk flies at one flight level (one pressure) and each RK4 stage
     is at one time, so :meth:`WeatherGrid.at_pressure` fixes ln p once per chunk and ``.fix("time", t)`` the
@@ -50,6 +50,7 @@ from ..core.errors import Mh370Error
 from ..inputs.problem import PARAMS, Problem
 from ..models.atmosphere import isa_pressure_hpa_from_fl
 from ..models.integrate import rk4
+from ..nlp.objective import cruise_point
 from ..nlp.solver import open_problem_weather
 from ..weather import WeatherGrid
 
@@ -196,7 +197,8 @@ class GridEvaluator:
             [model.flight_data(o.time_s, s, p, wx)["gs_m_s"] / KT_M_S for o, s in zip(self.obs, states, strict=True)],
             axis=1,
         )
-        d = np.stack(self.setup.residuals.arc_distances_km(states_all, p), axis=1)
+        points = [cruise_point(model, o.time_s, x, p, wx) for o, x in zip(obs_all, states_all, strict=True)]
+        d = np.stack(self.setup.residuals.arc_distances_km(points), axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
             err_s = fuel7 / burn7
         return {

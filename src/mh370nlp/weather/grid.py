@@ -5,7 +5,7 @@ read once (:mod:`mh370nlp.weather.reading`), checked at the boundary (names, uni
 plausible values: :mod:`mh370nlp.weather.normalise`) and normalised to arrays on the axes (time, pressure,
 latitude, longitude), all ascending.  Interpolation is multilinear in (t, ln p, lat, lon) -- linear in
 log-pressure because geopotential height, and so the ISA flight level, is close to linear in ln p -- by one
-kernel for NumPy and CasADi (:mod:`mh370nlp.weather.kernel`); or, with ``method="smooth"``, a C2
+kernel for NumPy and CasADi (:mod:`mh370nlp.core.multilinear`); or, with ``method="smooth"``, a C2
 tensor-product cubic B-spline on the same axes (:mod:`mh370nlp.weather.spline`).
 
 Units throughout: time in s after 2014-03-07T00:00Z (:mod:`mh370nlp.core.timebase`), pressure in hPa,
@@ -30,9 +30,9 @@ import xarray as xr
 
 from ..core import ops
 from ..core.errors import WeatherDomainError
+from ..core.multilinear import MultilinearKernel
 from ..core.timebase import format_utc
 from ..models.atmosphere import isa_pressure_hpa_from_fl
-from .kernel import MultilinearKernel
 from .normalise import AXES, normalise
 from .spline import bspline_function
 

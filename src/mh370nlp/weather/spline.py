@@ -1,6 +1,6 @@
 """The ``method="smooth"`` weather interpolant: a C2 tensor-product cubic B-spline through every node.
 
-A different function from the multilinear kernel (:mod:`mh370nlp.weather.kernel`): smooth across cell faces,
+A different function from the multilinear kernel (:mod:`mh370nlp.core.multilinear`): smooth across cell faces,
 with curvature, for solvers that want second derivatives.  Built as a CasADi function of the stacked axis
 coordinates; numeric evaluation goes through the same function.
 """

@@ -72,7 +72,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..core import ops
+from . import ops
 
 __all__ = ["MultilinearKernel"]
 
