@@ -15,7 +15,7 @@ $(BIN)/mh370nlp: pyproject.toml requirements-lock.txt
 install: $(BIN)/mh370nlp
 
 solve: install
-	$(BIN)/mh370nlp solve problems/pleter2016.toml --fuel hard --free fl -o out/solution.json
+	$(BIN)/mh370nlp solve problems/pleter2016.toml -o out/solution.json
 
 test: install
 	$(BIN)/python -m pytest -q

@@ -35,18 +35,20 @@ fl = {{ lower = 390.0, upper = 390.0, step = 10.0 }}
 
 
 def tiny_problem(**sweep_changes):
-    """pleter2016 with fuel off and a 2x2x1x1 start box around TTT 13, TK 187, M 0.835, FL 390."""
+    """pleter2016 with fuel off, the weather's policy "raise", and a 2x2x1x1 start box around TTT 13, TK 187,
+    M 0.835, FL 390."""
     p = load_problem(PLETER)
-    return replace(
-        p, fuel_constraint="off", sweep=replace(p.sweep, starts={"tiny": TINY_BOX}, boxes=("tiny",), **sweep_changes)
-    )
+    return replace(p, fuel_constraint="off", weather_out_of_domain="raise",
+                   sweep=replace(p.sweep, starts={"tiny": TINY_BOX}, boxes=("tiny",), **sweep_changes))  # fmt: skip
 
 
 def tiny_toml(folder, ttt_hi=13.5, ttt_step=1.0, tk_step=2.0, timeout_s=300.0, weather=WEATHER_NC, extra=""):
     """The same problem as a file (for the command line); ``extra`` is appended to [observations]."""
     text = PLETER.read_text().split("# mh370nlp sweep:")[0]
-    text = text.replace('constraint = "hard"', 'constraint = "off"')
-    assert 'constraint = "off"' in text
+    text = text.replace('constraint = "hard"', 'constraint = "off"').replace(
+        'out_of_domain = "clamp"', 'out_of_domain = "raise"'
+    )
+    assert 'constraint = "off"' in text and 'out_of_domain = "raise"' in text
     text = text.replace('path = "../data/weather/gdas1_20140307T18_20140308T03.nc"', f'path = "{weather}"')
     if extra:
         text = text.replace("[observations]\n", f"[observations]\n{extra}\n", 1)

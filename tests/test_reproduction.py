@@ -154,3 +154,26 @@ def test_calibrate_bad_input_is_one_line(tmp_path, capsys, case, fault):
     assert main(["calibrate", str(PLETER), "--against", str(csv_path), "--fit", fit, "-o", str(out)]) == 2
     assert fault in _one_error_line(capsys.readouterr().err)
     assert not out.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fl", [380, 390, 400, 410])
+def test_hard_fuel_solves_from_the_default_start(fl, capsys):
+    """The calibrated pleter2016 with fuel exhaustion at t7 as a hard constraint, from the default start at each
+    FL where the paper's fuel error changes sign: IPOPT converges and the fuel is exhausted at t7."""
+    problem = load_problem(PLETER)
+    assert problem.fuel_constraint == "hard"
+    sol = Solver(problem, fl_fixed=float(fl)).solve({"fl": float(fl)})
+    assert sol.success, sol.solver["status"]
+    assert abs(sol.fuel["fuel_at_t7_kg"]) < 1.0 and abs(sol.fuel["fuel_error_s"]) < 1.0
+    assert sol.parameters["fl"] == fl
+
+
+def test_shipped_calibration_meets_its_target():
+    """pleter2016 ships calibrated against Table 7's odd rows: the fuel errors within RMS 100 s (the fit gave 41)."""
+    problem = load_problem(PLETER)
+    rows = read_rows(TABLE7, problem)
+    model = FuelErrorModel(problem, Solver(problem).weather, rows, ("cd0",))
+    err = model.fuel_error_s([problem.aircraft.cd0]) - rows.fuel_error_s
+    assert np.sqrt(np.mean(err**2)) < 100.0
+    assert np.max(np.abs(err)) < 150.0

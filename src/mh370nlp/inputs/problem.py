@@ -139,14 +139,16 @@ class Problem:
         return SPEED2_KEYS[self.speed_mode] if internal == "speed2" else internal
 
     def default_start(self) -> dict[str, float]:
-        """Start values: each parameter's ``start``, else the middle of its bounds (FL: the fixed value)."""
+        """Start values: each parameter's ``start``, else the middle of its bounds (FL: ``cruise.fl``)."""
         out = {}
         for k in self.param_names:
             b = self.bounds[k]
-            if not b.free:
-                out[k] = self.fl if k == "fl" else (b.start if b.start is not None else b.lower)
+            if b.start is not None:
+                out[k] = b.start
+            elif k == "fl":  # held fixed, or free: cruise.fl is the level the hypothesis names
+                out[k] = self.fl
             else:
-                out[k] = b.start if b.start is not None else 0.5 * (b.lower + b.upper)
+                out[k] = 0.5 * (b.lower + b.upper) if b.free else b.lower
         return out
 
 
