@@ -256,20 +256,49 @@ ClusterTol = create_model(
 )
 
 
+ScreenSteps = create_model(
+    "ScreenSteps",
+    __base__=Table,
+    __doc__="[sweep] screen_steps: the spacing of the screen of a region box, per axis: a multiple of the box's "
+    "step (the screen takes the box's values at that spacing from lower, and upper).  Default: 4 steps of TTT, 2 "
+    "of TK, 2 of the speed and 3 of FL.",
+    ttt_min=(number("min", "TTT spacing", gt=0.0, le=720.0) | None, None),
+    tk_deg=(number("deg", "TK spacing", gt=0.0, le=360.0) | None, None),
+    mach=(number("-", "Mach spacing", gt=0.0, le=1.0) | None, None),
+    tas_kt=(number("kt", "TAS spacing", gt=0.0, le=700.0) | None, None),
+    fl=(number("FL", "FL spacing", gt=0.0, le=500.0) | None, None),
+)
+
+
 class Sweep(Table):
-    """[sweep]: the start grid of ``mh370nlp sweep`` and how its optima are grouped."""
+    """[sweep]: the search of ``mh370nlp sweep``: the pipeline (the default), the multistart's start grid, and how
+    optima are grouped."""
 
     threshold_km: number("km", "epsilon of a consistent solution", gt=0.0, le=20000.0) = 25.0
-    timeout_s: number("s", "a start whose solve takes longer is retried, then marked failed", gt=0.0, le=604800.0) = (
-        300.0
+    timeout_s: number("s", "a task (a solve, a batch of trajectories) that takes longer is retried, then marked "
+                      "failed", gt=0.0, le=604800.0) = 300.0  # fmt: skip
+    retries: integer("retries of a task that timed out or whose worker died", ge=0, le=100) = 1
+    region: list[str] | None = Field(
+        None, min_length=1, description="[search] boxes whose consistent region the pipeline finds (default: all)"
     )
-    retries: integer("retries of a start that timed out or whose worker died", ge=0, le=100) = 1
-    boxes: list[str] | None = Field(None, min_length=1, description="start boxes a default sweep runs (default: all)")
+    screen_steps: ScreenSteps = Field(default_factory=ScreenSteps)
+    screen_step_s: number("s", "the screen's RK4 step once the turn is flown (before it: solver.max_step_s)",
+                          ge=1.0, le=3600.0) = 300.0  # fmt: skip
+    basin_km: number("km", "a basin: screen points with epsilon <= this, connected", gt=0.0, le=20000.0) = 150.0
+    density_bin_deg: number("deg", "latitude bins of the density along the 7th arc", gt=0.0, le=10.0) = 0.1
+    density_tol_deg: number("deg", "the density is refined until its median moves less than this", gt=0.0,
+                            le=10.0) = 0.05  # fmt: skip
+    screen: dict[str, Box] = Field(
+        default_factory=dict, description="boxes [sweep.screen.NAME] the pipeline screens on their own grid for "
+        "basins outside the region boxes (no region is refined in them)"
+    )  # fmt: skip
+    boxes: list[str] | None = Field(None, min_length=1, description="start boxes of --method nlp (default: all)")
     cluster_tol: ClusterTol = Field(default_factory=ClusterTol)
     bounds: SweepBounds = Field(default_factory=SweepBounds)
     starts: dict[str, Box] = Field(
-        default_factory=dict, description="start boxes [sweep.starts.NAME] (default: the [search] boxes)"
-    )
+        default_factory=dict, description="start boxes [sweep.starts.NAME] of --method nlp (default: the [search] "
+        "boxes)"
+    )  # fmt: skip
 
 
 class Solver(Table):
@@ -360,7 +389,25 @@ class ProblemFile(Table):
         for b in self.sweep.boxes or ():
             if b not in have:
                 raise fault(f"no start box {b!r} (have: {', '.join(have) or 'none'})", "sweep.boxes")
+        for i, b in enumerate(self.sweep.region or ()):
+            if b not in self.search:
+                raise fault(f"no search box {b!r} (have: {', '.join(self.search) or 'none'})", f"sweep.region[{i}]")
+        for b in self.sweep.region or self.search:
+            self._check_screen_steps(b)
+        for box, axes in self.sweep.screen.items():
+            _axes_within(axes, sweep_bounds, f"sweep.screen.{box}", "[sweep] bounds over [parameters]")
         return self
+
+    def _check_screen_steps(self, box: str) -> None:
+        """The screen of a region box takes every n-th value of each axis: its spacing is a multiple of the step."""
+        for k in ("ttt_min", "tk_deg", self.speed_key, "fl"):
+            a, spacing = getattr(self.search[box], k), getattr(self.sweep.screen_steps, k)
+            if a is None or spacing is None:
+                continue
+            ratio = spacing / a.step
+            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+                raise fault(f"{spacing:g} is not a multiple of the step {a.step:g} of "
+                            f"search.{box}.{k}", f"sweep.screen_steps.{k}")  # fmt: skip
 
     def _check_times(self) -> None:
         t0 = parse_utc(self.start.time_utc)
@@ -382,6 +429,7 @@ class ProblemFile(Table):
             raise fault(f"missing (required with cruise.speed = {mode!r})", f"parameters.{key}")
         used = [f"parameters.{other}", f"sweep.bounds.{other}"] + [f"search.{b}.{other}" for b in self.search]
         used += [f"sweep.starts.{b}.{other}" for b in self.sweep.starts]
+        used += [f"sweep.screen.{b}.{other}" for b in self.sweep.screen]
         if mode == "mach":
             used.append(f"sweep.cluster_tol.{other}")
         for dotted in used:

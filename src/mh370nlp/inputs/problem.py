@@ -15,7 +15,7 @@ import hashlib
 import math
 import os
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +71,13 @@ class SweepSettings:
     threshold_km: float
     timeout_s: float
     retries: int
+    region: tuple[str, ...] = ()
+    screen_steps: dict[str, float | None] = field(default_factory=dict)  # None: the default stride of the box
+    screen_step_s: float = 300.0
+    basin_km: float = 150.0
+    density_bin_deg: float = 0.1
+    density_tol_deg: float = 0.05
+    screen: dict[str, dict[str, Axis]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -238,6 +245,7 @@ def _sweep_settings(f: ProblemFile, search: dict[str, dict[str, Axis]]) -> Sweep
     speed_tol = tol.tas_kt if key == "tas_kt" and tol.tas_kt is not None else tol.mach
     bounds = {("speed" if k == key else k): _bound(getattr(sw.bounds, k)) for k in ("ttt_min", "tk_deg", key, "fl")
               if getattr(sw.bounds, k) is not None}  # fmt: skip
+    st = sw.screen_steps
     return SweepSettings(
         starts=starts,
         boxes=tuple(sw.boxes or starts),
@@ -246,6 +254,13 @@ def _sweep_settings(f: ProblemFile, search: dict[str, dict[str, Axis]]) -> Sweep
         threshold_km=sw.threshold_km,
         timeout_s=sw.timeout_s,
         retries=sw.retries,
+        region=tuple(sw.region or search),
+        screen_steps={"ttt_min": st.ttt_min, "tk_deg": st.tk_deg, "speed": getattr(st, key), "fl": st.fl},
+        screen_step_s=sw.screen_step_s,
+        basin_km=sw.basin_km,
+        density_bin_deg=sw.density_bin_deg,
+        density_tol_deg=sw.density_tol_deg,
+        screen={box: _axes(axes, key, internal=True) for box, axes in sw.screen.items()},
     )
 
 

@@ -131,13 +131,14 @@ def reference_markdown() -> str:
         par.append(f"| `{key}` | {_range(node)} | {node['description']} ({req}) |")
     out += [*par, ""]
     out += [
-        "`[search.NAME]`, `[sweep.starts.NAME]`: one axis `{ lower, upper, step }` per parameter, with the ranges "
-        "above; `step > 0` divides `upper - lower`, at most "
-        f"{MAX_AXIS_VALUES} values an axis. Search axes lie within `[parameters]`, start axes within the sweep "
-        "bounds.",
+        "`[search.NAME]`, `[sweep.screen.NAME]`, `[sweep.starts.NAME]`: one axis `{ lower, upper, step }` per "
+        "parameter, with the ranges above; `step > 0` divides `upper - lower`, at most "
+        f"{MAX_AXIS_VALUES} values an axis. Search axes lie within `[parameters]`, screen and start axes within "
+        "the sweep bounds.",
         "",
     ]
-    out += _table(schema, defs["Sweep"], "[sweep]", skip=("cluster_tol", "bounds", "starts"))
+    out += _table(schema, defs["Sweep"], "[sweep]", skip=("cluster_tol", "bounds", "starts", "screen", "screen_steps"))
+    out += _table(schema, defs["ScreenSteps"], "[sweep] screen_steps = { ... }")
     out += _table(schema, defs["ClusterTol"], "[sweep] cluster_tol = { ... }")
     out += ["`[sweep] bounds = { KEY = { lower, upper }, ... }`: NLP bounds of the sweep over `[parameters]`.", ""]
     for section in ("solver", "weather", "satellite"):

@@ -24,6 +24,7 @@ from ..models.aircraft import isa_density_kg_m3
 from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl, isa_temperature_k, speed_of_sound_m_s
 from ..results.io import json_safe
 from ..results.solution import HandshakeFit, Solution
+from .covariance import uncertainty_section
 from .trajectory import Trajectory
 
 OUTSIDE_WEATHER = "trajectory leaves the weather grid"
@@ -341,4 +342,5 @@ def build_solution(ctx: FitContext, traj: Trajectory) -> Solution:
         success=res.success,
         warnings=warn_list,
         software={"mh370nlp": __version__},
+        uncertainty=uncertainty_section(traj, prob),
     )

@@ -67,6 +67,7 @@ class Solution:
     bfo_rms_hz: float = 0.0
     warnings: list[str] = field(default_factory=list)
     software: dict[str, str] = field(default_factory=dict)
+    uncertainty: dict[str, Any] | None = None  # an optimum's covariance (mh370nlp.nlp.covariance); None otherwise
 
     # ---------------------------------------------------------------------------------- views
     def to_dict(self) -> dict[str, Any]:

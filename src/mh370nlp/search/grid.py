@@ -51,7 +51,9 @@ from ..inputs.problem import PARAMS, Problem
 from ..models.atmosphere import isa_pressure_hpa_from_fl
 from ..models.integrate import rk4
 from ..nlp.solver import open_problem_weather
+from ..nlp.timegrid import TimeGrid
 from ..weather import WeatherGrid
+from .likelihood import Likelihood
 
 AXIS_NAMES = PARAMS  # ("ttt_min", "tk_deg", "speed", "fl"): the axis order of the 4-D grid and its flat index
 WEATHER_EVALS = ("fast", "uvt")
@@ -67,14 +69,14 @@ class _ChunkWeather:
     Duck-types :meth:`WeatherGrid.uvt`: clamps to the grid box like ``weather.with_policy("clamp")`` (without
     the warning), ORs each trajectory's out-of-box flag into ``left`` and times itself (``seconds``)."""
 
-    def __init__(self, weather: WeatherGrid, n: int, p_hpa: float, mode: str):
+    def __init__(self, weather: WeatherGrid, n: int, p_hpa, mode: str):
         self.weather = weather
         self.clamp = weather.with_policy("clamp")
         self.n = n
         self.left = np.zeros(n, dtype=bool)
         self.seconds = 0.0
-        self.p_hpa = float(p_hpa)
-        self.fast = mode == "fast" and weather.method == "linear"
+        self.p_hpa = float(p_hpa) if np.ndim(p_hpa) == 0 else np.nan  # several pressures: the 4-D lookup
+        self.fast = mode == "fast" and weather.method == "linear" and np.isfinite(self.p_hpa)
         if self.fast:
             self._at_p = weather.at_pressure(self.p_hpa)  # (time, lat, lon), or (lat, lon) for one analysis
             self._t_key: float | None = None
@@ -124,7 +126,11 @@ class GridEvaluator:
     (:class:`~mh370nlp.nlp.solver.FitSetup`); no NLP is built.
     """
 
-    def __init__(self, problem: Problem, weather: WeatherGrid, *, weather_eval: str = "fast"):
+    def __init__(
+        self, problem: Problem, weather: WeatherGrid, *, weather_eval: str = "fast", time_grid: TimeGrid | None = None
+    ):
+        """``time_grid`` replaces the NLP's time grid (a coarser integration of the same physics: see
+        :func:`mh370nlp.search.screen.screen_time_grid`); it must have a node at every observation of the fit."""
         from ..nlp.solver import FitSetup
 
         if weather_eval not in WEATHER_EVALS:
@@ -135,7 +141,10 @@ class GridEvaluator:
         self.weather_eval = weather_eval
         self.setup = FitSetup(problem)
         self.model = self.setup.model
-        self.time_grid = self.setup.time_grid
+        self.time_grid = self.setup.time_grid if time_grid is None else time_grid
+        if len(self.time_grid.obs_node) != len(self.setup.observations):
+            raise ValueError("the time grid has no node for some observation of the fit")
+        self.likelihood = Likelihood(self.setup)
         # epsilon is over the arcs fitted by BTO (a BFO-only observation of "bto+bfo" has no arc)
         fit = [(o, k) for o, k in zip(self.setup.observations, self.time_grid.obs_node, strict=True) if o.fits_bto]
         self.obs = [o for o, _ in fit]
@@ -149,21 +158,25 @@ class GridEvaluator:
     def rk4_steps(self) -> int:
         return self.time_grid.rk4_steps
 
-    def evaluate(self, ttt_min, tk_deg, speed, fl: float) -> dict[str, Any]:
-        """Integrate the trajectories ``(ttt_min[i], tk_deg[i], speed[i], fl)`` (1-D arrays, one FL).
+    def evaluate(self, ttt_min, tk_deg, speed, fl) -> dict[str, Any]:
+        """Integrate the trajectories ``(ttt_min[i], tk_deg[i], speed[i], fl[i])`` (1-D arrays; ``fl`` may be
+        one number for all).
 
         Returns a dict of arrays: ``epsilon_km`` (n,), ``d_km`` (n, arcs), ``lat_deg``/``lon_deg``/``gs_kt``
-        at the fitted handshakes (n, arcs), ``fuel_t7_kg``, ``fuel_error_s``, ``left_grid`` (n,); and
-        ``weather_s`` (time in the weather lookup) and ``seconds`` (all)."""
+        at the fitted handshakes (n, arcs), ``fuel_t7_kg``, ``fuel_error_s``, ``left_grid``, ``chi2`` (the
+        likelihood's, :class:`Likelihood`), ``lat7_deg``/``lon7_deg`` (the state at t7) (n,); and
+        ``weather_s`` (time in the weather lookup) and ``seconds`` (all).  One flight level for all is the
+        fast case (one pressure per chunk); several use the 4-D weather lookup."""
         t_all = time.perf_counter()
         ttt, tk, spd = (np.atleast_1d(np.asarray(a, dtype=float)).ravel() for a in (ttt_min, tk_deg, speed))
         n = ttt.size
-        if not (tk.size == n and spd.size == n):
-            raise ValueError("ttt_min, tk_deg and speed must have the same length")
-        fl = float(fl)
-        # FL as a Python float: the chunk's pressure is a scalar, so a lookup is at one (t, p)
+        fls = np.unique(np.asarray(fl, dtype=float))
+        if not (tk.size == n and spd.size == n) or (np.ndim(fl) and np.size(fl) != n):
+            raise ValueError("ttt_min, tk_deg, speed (and fl, unless one number) must have the same length")
+        # One FL as a Python float: the chunk's pressure is a scalar, so a lookup is at one (t, p)
+        fl = float(fls[0]) if fls.size == 1 else np.asarray(fl, dtype=float).ravel()
         p = [ttt, tk, spd, fl]
-        p_hpa = float(isa_pressure_hpa_from_fl(fl))
+        p_hpa = float(isa_pressure_hpa_from_fl(fl)) if fls.size == 1 else isa_pressure_hpa_from_fl(fl)
         wx = _ChunkWeather(self.weather, n, p_hpa, self.weather_eval)
         model = self.model
         with warnings.catch_warnings():
@@ -199,8 +212,12 @@ class GridEvaluator:
         d = np.stack(self.setup.residuals.arc_distances_km(states_all, p), axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
             err_s = fuel7 / burn7
+        chi2 = self.likelihood.chi2(states_all, p, wx)
         return {
             "epsilon_km": np.sqrt(np.sum(d * d, axis=1)),
+            "chi2": chi2,
+            "lat7_deg": np.array(x[0], dtype=float),
+            "lon7_deg": np.array(x[1], dtype=float),
             "d_km": d,
             "fuel_t7_kg": 1000.0 * fuel7,
             "fuel_error_s": err_s,

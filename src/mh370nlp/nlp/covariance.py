@@ -1,0 +1,257 @@
+"""The uncertainty of an optimum: the Gauss-Newton (Laplace) covariance of its parameters, mapped to the 7th-arc
+crossing and to the end point E.
+
+The likelihood
+    The residuals over their sigmas: ``(BTO_pred - BTO_obs) / sigma_BTO`` at every fitted arc, and under the
+    joint objective ``"bto+bfo"`` also ``(BFO_pred - BFO_obs) / sigma_BFO`` and the prior residual of the BFO
+    bias (:class:`~mh370nlp.nlp.objective.Residuals` of kind ``"bto"`` or ``"bto+bfo"``: the sigmas are the
+    handshake table's, 29 us on R1200 bursts and 62 us on the R600 log-on at the 7th arc).  The objective
+    ``"arc-distance"`` fits sum d_i^2 in km^2, which is not a likelihood; its optima get the covariance of the
+    BTO residuals over sigma_BTO -- i.e. each arc distance measured against the distance that sigma_BTO
+    implies there (a BTO error of 29 us moves the arc by about 4-5 km).  The same residuals weight the
+    trajectories of the search's density along the 7th arc (:mod:`mh370nlp.search.density`).
+The covariance
+    ``C = (J^T J)^-1`` over the free parameters (those whose bounds differ: TTT, TK and the speed when FL is
+    held fixed, plus the BFO bias when it is estimated), where ``J`` is the Jacobian of the residuals with
+    respect to the parameters *through the forward simulation* (the start state, the shooting intervals, the
+    residuals: one CasADi function, differentiated by AD).  It is not scaled by the residuals' chi^2.  A
+    parameter at one of its bounds is held fixed (listed in ``at_bounds``).  With the hard fuel constraint the
+    covariance is that of the estimate constrained to fuel exhaustion at t7: ``C = Z (Z^T J^T J Z)^-1 Z^T``,
+    with ``Z`` a basis of the constraint's tangent space.  A soft fuel term is a penalty, not an observation:
+    it is not in the likelihood.
+The mapping
+    To the 7th-arc crossing (the position at t7): ``J_x7 C J_x7^T`` (its Jacobian from the same function),
+    in km east/north, then along and across the 7th arc (the arc's normal is the gradient of the arc
+    distance).  To E: the glide's end point is differentiated by central differences of the transcription's
+    glide (:meth:`TrajectoryNLP.glide`) with respect to the t7 state and the parameters, chained with the t7
+    state's Jacobian.  All linear: 1-sigma of a Gaussian approximation, valid while the trajectory's response
+    is linear over that spread.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..models import bto, geodesy
+from ..models.atmosphere import fl_to_m
+from .objective import Observation, Residuals
+from .transcription import IPOPT_SUCCESS, NP, NX, PARAM_NAMES, TrajectoryNLP
+
+LIKELIHOOD_KIND = {"arc-distance": "bto", "bto": "bto", "bto+bfo": "bto+bfo"}
+BIAS = "bfo_bias_hz"
+_FD_REL = 1e-6  # central-difference step of the glide, relative to a scale per variable
+_GLIDE_SCALES = (1.0, 1.0, 1.0, 1.0)  # x7: lat_deg, lon_deg, track_deg, fuel_t
+_PARAM_SCALES = (1.0, 1.0, 0.01, 10.0)  # ttt_min, tk_deg, speed (Mach; a TAS in kt is scaled by its value), fl
+_SENSITIVITIES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+# ------------------------------------------------------------------------------------ the likelihood
+def likelihood_residuals(residuals: Residuals) -> Residuals:
+    """The residuals over sigma that make the likelihood of a problem whose objective is ``residuals.kind``."""
+    return replace(residuals, kind=LIKELIHOOD_KIND[residuals.kind])
+
+
+def residual_layout(residuals: Residuals) -> list[tuple[str, Observation | None]]:
+    """What each entry of ``residuals(...)`` is, in order: ``("bto", obs)``, ``("bfo", obs)`` or ``("prior",
+    None)`` (the BFO bias prior, last)."""
+    out: list[tuple[str, Observation | None]] = []
+    if residuals.kind == "arc-distance":
+        return [("arc", o) for o in residuals.observations if o.fits_bto]
+    for o in residuals.observations:
+        if o.fits_bto:
+            out.append(("bto", o))
+        if residuals.fits_bfo and o.fits_bfo:
+            out.append(("bfo", o))
+    if residuals.fits_bfo:
+        out.append(("prior", None))
+    return out
+
+
+# ------------------------------------------------------------------------------------ sensitivities
+def sensitivity_function(nlp: TrajectoryNLP) -> ca.Function:
+    """``(p, bias) -> (r, x7, J_r, J_x7)``: the likelihood's residuals of the forward simulation of ``p`` (the
+    NLP's start state and shooting intervals), the state at t7, and their Jacobians with respect to
+    ``(p, bias)`` (5 columns).  Built once per NLP."""
+    fn = _SENSITIVITIES.get(nlp)
+    if fn is None:
+        grid, n = nlp.time_grid, nlp.time_grid.n_intervals
+        p, bias = ca.MX.sym("p", NP), ca.MX.sym("bfo_bias_hz")
+        pl = [p[i] for i in range(NP)]
+        x0 = ca.vertcat(*nlp.model.start_state(pl, nlp.weather))
+        X = nlp.F.mapaccum("sens_sim", n)(x0, ca.repmat(p, 1, n), ca.DM(grid.nodes_s[:-1]).T, ca.DM(grid.step_s).T)
+        X = ca.horzcat(x0, X)
+        states = [[X[i, k] for i in range(NX)] for k in grid.obs_node]
+        r = ca.vertcat(*likelihood_residuals(nlp.residuals)(states, pl, nlp.weather, bias))
+        x7 = X[:, n]
+        q = ca.vertcat(p, bias)
+        fn = ca.Function("sensitivities", [p, bias], [r, x7, ca.jacobian(r, q), ca.jacobian(x7, q)],
+                         ["p", "bias"], ["r", "x7", "J_r", "J_x7"])  # fmt: skip
+        _SENSITIVITIES[nlp] = fn
+    return fn
+
+
+def free_parameters(nlp: TrajectoryNLP, params: np.ndarray, bias_hz: float) -> tuple[list[int], list[str]]:
+    """(indices into (p, bias), and the names at a bound): the parameters the covariance is over."""
+    free, at_bounds = [], []
+    for i, k in enumerate(PARAM_NAMES):
+        lo, hi = nlp.bounds[k]
+        if hi - lo <= 1e-12 * max(1.0, abs(hi)):
+            continue
+        tol = 1e-6 * max(1.0, hi - lo)
+        if params[i] <= lo + tol or params[i] >= hi - tol:
+            at_bounds.append(k)
+            continue
+        free.append(i)
+    if nlp.fits_bfo:
+        sb, b0 = nlp.residuals.bfo_bias_sigma_hz, nlp.bfo_bias_prior_hz
+        if abs(bias_hz - b0) < 10 * sb * (1 - 1e-6):
+            free.append(NP)
+        else:
+            at_bounds.append(BIAS)
+    return free, at_bounds
+
+
+def covariance(J: np.ndarray, constraint_grad: np.ndarray | None = None) -> np.ndarray:
+    """``(J^T J)^-1``, or with a linear equality constraint of gradient ``g``: ``Z (Z^T J^T J Z)^-1 Z^T``
+    (``Z``: an orthonormal basis of the null space of ``g``)."""
+    H = J.T @ J
+    if constraint_grad is None or not np.any(constraint_grad):
+        return np.linalg.inv(H)
+    g = np.atleast_2d(np.asarray(constraint_grad, dtype=float))
+    _, s, vt = np.linalg.svd(g)
+    rank = int(np.sum(s > 1e-12 * max(s.max(), 1e-300)))
+    Z = vt[rank:].T
+    return Z @ np.linalg.inv(Z.T @ H @ Z) @ Z.T
+
+
+# ------------------------------------------------------------------------------------------ geometry
+def _enu_per_deg(lat_deg: float, h_m: float) -> np.ndarray:
+    """km per degree of (lon, lat) eastward and northward at ``lat_deg`` (a diagonal 2x2)."""
+    m = (float(geodesy.meridian_radius_m(lat_deg)) + h_m) * math.pi / 180.0 / 1000.0
+    n = (float(geodesy.prime_vertical_radius_m(lat_deg)) + h_m) * math.cos(math.radians(lat_deg))
+    return np.diag([n * math.pi / 180.0 / 1000.0, m])
+
+
+def arc_normal(t_s: float, bto_us: float, lat_deg: float, lon_deg: float, h_m: float, eph, bias_us) -> np.ndarray:
+    """The unit normal (east, north) of the BTO arc at a point: the gradient of the arc distance."""
+    step = 1e-4  # deg
+    k = _enu_per_deg(lat_deg, h_m)
+
+    def d(la, lo):
+        return float(bto.arc_distance_m(t_s, bto_us, la, lo, h_m, eph=eph, bias_us=bias_us))
+
+    g_lon = (d(lat_deg, lon_deg + step) - d(lat_deg, lon_deg - step)) / (2 * step * k[0, 0] * 1000.0)
+    g_lat = (d(lat_deg + step, lon_deg) - d(lat_deg - step, lon_deg)) / (2 * step * k[1, 1] * 1000.0)
+    g = np.array([g_lon, g_lat])
+    return g / np.linalg.norm(g)
+
+
+def along_across(cov_lonlat: np.ndarray, lat_deg: float, normal: np.ndarray, h_m: float = 0.0) -> dict[str, float]:
+    """1-sigma (km) east, north, along and across an arc of unit normal ``normal``, of a (lon, lat) covariance."""
+    k = _enu_per_deg(lat_deg, h_m)
+    c = k @ cov_lonlat @ k.T  # km^2, (east, north)
+    tangent = np.array([-normal[1], normal[0]])
+    return {
+        "sigma_east_km": math.sqrt(max(c[0, 0], 0.0)),
+        "sigma_north_km": math.sqrt(max(c[1, 1], 0.0)),
+        "sigma_along_km": math.sqrt(max(float(tangent @ c @ tangent), 0.0)),
+        "sigma_across_km": math.sqrt(max(float(normal @ c @ normal), 0.0)),
+        "sigma_lat_deg": math.sqrt(max(cov_lonlat[1, 1], 0.0)),
+        "sigma_lon_deg": math.sqrt(max(cov_lonlat[0, 0], 0.0)),
+    }
+
+
+def glide_end_jacobian(nlp: TrajectoryNLP, x7: np.ndarray, params: np.ndarray, columns=range(NP)):
+    """d(E lon, E lat) / d(x7) (2 x 4) and / d(p) (2 x 4, the ``columns`` filled): central differences of the
+    transcription's glide."""
+
+    def end(x, p) -> np.ndarray:
+        g = nlp.glide(x, p).end
+        return np.array([g[1], g[0]])
+
+    jx, jp = np.zeros((2, NX)), np.zeros((2, NP))
+    for i in range(NX):
+        h = _FD_REL * 1e3 * _GLIDE_SCALES[i]
+        e = np.zeros(NX)
+        e[i] = h
+        jx[:, i] = (end(x7 + e, params) - end(x7 - e, params)) / (2 * h)
+    for i in columns:
+        scale = _PARAM_SCALES[i] if i != 2 or params[2] < 5.0 else abs(params[2])
+        h = _FD_REL * 1e3 * scale
+        e = np.zeros(NP)
+        e[i] = h
+        jp[:, i] = (end(x7, params + e) - end(x7, params - e)) / (2 * h)
+    return jx, jp
+
+
+# ---------------------------------------------------------------------------------------------- the section
+def is_optimum(result) -> bool:
+    """Whether a run is an IPOPT optimum (a forward evaluation is not)."""
+    return bool(result.success) and result.iterations > 0 and str(result.status).split(";")[0] in IPOPT_SUCCESS
+
+
+def uncertainty_section(traj, problem, arc7=None) -> dict[str, Any] | None:
+    """The ``uncertainty`` section of the solution of an optimum (``None`` for anything else): the covariance of
+    the free parameters, their 1-sigma, and the 1-sigma of the 7th-arc crossing and of E (see the module doc).
+    ``arc7``: the observation of the 7th arc (default: the last fitted BTO)."""
+    res, nlp = traj.result, traj.nlp
+    if not is_optimum(res):
+        return None
+    p, bias = np.asarray(res.params, dtype=float), float(res.bfo_bias_hz)
+    r, x7, Jr, Jx7 = (np.array(v) for v in sensitivity_function(nlp)(p, bias))
+    r, x7 = r.ravel(), x7.ravel()
+    free, at_bounds = free_parameters(nlp, p, bias)
+    names = [problem.param_key(PARAM_NAMES[i]) if i < NP else BIAS for i in free]
+    J = Jr[:, free]
+    grad = Jx7[3, free] if nlp.fuel_mode == "hard" else None
+    if J.shape[1] == 0 or np.linalg.matrix_rank(J) < J.shape[1]:
+        return {"method": "gauss-newton", "parameters": names, "at_bounds": at_bounds,
+                "singular": True, "note": "the residuals do not determine these parameters"}  # fmt: skip
+    C = covariance(J, grad)
+    sig = np.sqrt(np.clip(np.diag(C), 0.0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = C / np.outer(sig, sig)
+    h7 = float(fl_to_m(p[3]))
+    obs = arc7 or [o for o in nlp.residuals.observations if o.fits_bto][-1]
+    eph, bias_us = nlp.residuals.eph, nlp.residuals.bto_bias_us
+    # the t7 position: (lon, lat) rows of the state's Jacobian
+    A7 = Jx7[[1, 0]][:, free]
+    cov7 = A7 @ C @ A7.T
+    n7 = arc_normal(obs.time_s, obs.bto_us, float(x7[0]), float(x7[1]), h7, eph, bias_us)
+    jx, jp = glide_end_jacobian(nlp, x7, p, [i for i in free if i < NP])
+    full = np.zeros((2, NP + 1))
+    full[:, :NP] = jp
+    AE = (jx @ Jx7 + full)[:, free]
+    covE = AE @ C @ AE.T
+    e = traj.glide.end
+    nE = arc_normal(obs.time_s, obs.bto_us, float(e[0]), float(e[1]), 0.0, eph, bias_us)
+    kinds = "BTO/sigma_BTO" + (" and BFO/sigma_BFO with the bias prior" if nlp.fits_bfo else "")
+    fuel = {"hard": "constrained: fuel exhaustion at t7 (projected on its tangent space)",
+            "soft": "not in the likelihood (a penalty of the objective)", "off": "not in the likelihood"}  # fmt: skip
+    return {
+        "method": "gauss-newton",
+        "residuals": kinds,
+        "objective": nlp.residuals.kind,
+        "chi2": float(r @ r),
+        "n_residuals": int(r.size),
+        "dof": int(r.size - len(free) + (1 if grad is not None else 0)),
+        "fuel": fuel[nlp.fuel_mode],
+        "parameters": names,
+        "at_bounds": [problem.param_key(k) if k != BIAS else k for k in at_bounds],
+        "sigma": {k: float(s) for k, s in zip(names, sig, strict=True)},
+        "covariance": C.tolist(),
+        "correlation": np.nan_to_num(corr).tolist(),
+        "arc7_crossing": {
+            "lat_deg": float(x7[0]),
+            "lon_deg": float(x7[1]),
+            "arc": obs.name,
+            **along_across(cov7, float(x7[0]), n7, h7),
+        },  # fmt: skip
+        "end_point": {"lat_deg": float(e[0]), "lon_deg": float(e[1]), **along_across(covE, float(e[0]), nE)},
+    }
