@@ -1,7 +1,9 @@
 """The generic run loop of a search stage: tasks with stable ids, run on an executor, streamed to the store.
 
 A :class:`Stage` is a list of :class:`Task` (a stable id, the picklable arguments of the task function, and the
-fields its record carries) and a task function ``fn(args) -> {"record": {...}, "payload": ...}``.
+fields its record carries) and a task function ``fn(args) -> {"record": {...}, "payload": ...}``; optionally
+``follow(record, payload) -> [Task, ...]``, the tasks a finished task leads to (a pipeline of dependent tasks:
+they are added as results come in, and a resumed run follows the stored results the same way).
 :func:`run_stage` skips the tasks the output folder already holds (resume), runs the rest on an executor
 (:mod:`mh370nlp.search.executors`) and streams each result to the folder (:mod:`mh370nlp.search.store`) as it
 comes.  :func:`drive` is the loop itself: at most ``capacity`` tasks in flight, timeouts, retries, and the
@@ -16,6 +18,7 @@ interrupts:
 
 from __future__ import annotations
 
+import heapq
 import math
 import signal
 import sys
@@ -66,6 +69,7 @@ class Task:
     id: str
     args: dict[str, Any]
     fields: dict[str, Any] = field(default_factory=dict)
+    priority: int = 0  # lower runs first (ties: in the order given)
 
 
 @dataclass(frozen=True)
@@ -81,6 +85,8 @@ class Stage:
     noun: str = "task"
     score: str | None = None
     record_defaults: dict[str, Any] = field(default_factory=dict)
+    follow: Callable[[dict, Any], Sequence[Task]] | None = None
+    one_per_worker: bool = False  # keep no task queued in the executor: the stage decides the order (priority)
 
 
 @dataclass
@@ -111,13 +117,34 @@ def describe(exc: BaseException) -> str:
 
 
 # ------------------------------------------------------------------------------------- the loop
+class _Pending:
+    """The tasks waiting to run: lowest priority first, then first in."""
+
+    def __init__(self, attempts=()):
+        self.heap: list[tuple[int, int, Attempt]] = []
+        self.seq = 0
+        for a in attempts:
+            self.push(a)
+
+    def push(self, a: Attempt, first: bool = False) -> None:
+        self.seq += 1
+        heapq.heappush(self.heap, (a.task.priority, -self.seq if first else self.seq, a))
+
+    def pop(self) -> Attempt:
+        return heapq.heappop(self.heap)[2]
+
+    def __bool__(self) -> bool:
+        return bool(self.heap)
+
+
 class _Loop:
-    def __init__(self, executor, tasks, fn, emit, timeout_s, retries, log, noun):
+    def __init__(self, executor, tasks, fn, emit, timeout_s, retries, log, noun, capacity=None):
         self.ex, self.fn, self.emit, self.log, self.noun = executor, fn, emit, log, noun
         self.timeout_s, self.retries = float(timeout_s), int(retries)
-        self.pending: deque[Attempt] = deque(Attempt(t) for t in tasks)
+        self.pending = _Pending(Attempt(t) for t in tasks)
         self.inflight: dict[Any, Attempt] = {}
         self.lost_in_a_row = 0
+        self.capacity = executor.capacity if capacity is None else max(1, min(capacity, executor.capacity))
 
     def run(self) -> None:
         while self.pending or self.inflight:
@@ -128,8 +155,8 @@ class _Loop:
                 self.expire()
 
     def fill(self) -> None:
-        while self.pending and len(self.inflight) < self.ex.capacity:
-            a = self.pending.popleft()
+        while self.pending and len(self.inflight) < self.capacity:
+            a = self.pending.pop()
             a.tries += 1
             a.t_submit = time.monotonic()
             args = {**a.task.args, "attempt": a.tries - 1}
@@ -142,6 +169,10 @@ class _Loop:
         first = min(a.t_submit for a in self.inflight.values()) + self.timeout_s
         return max(0.05, min(1.0, first - time.monotonic()))
 
+    def add(self, tasks: Sequence[Task] | None) -> None:
+        for t in tasks or ():
+            self.pending.push(Attempt(t))
+
     def handle(self, o: Outcome) -> None:
         a = self.inflight.pop(o.handle, None)
         if a is None:  # a task given up on (timed out) that finished after all
@@ -150,15 +181,15 @@ class _Loop:
             self.lost_in_a_row += 1
             if self.lost_in_a_row > max(3, 2 * self.ex.capacity):
                 raise StopRun(f"{self.ex.name}: the executor keeps losing tasks ({o.value})")
-            self.pending.appendleft(a)
+            self.pending.push(a, first=True)
             return
         self.lost_in_a_row = 0
         if o.kind == DONE:
-            self.emit(a, Result(value=o.value))
+            self.add(self.emit(a, Result(value=o.value)))
         elif o.kind == RAISED:
             if isinstance(o.value, StopRun):
                 raise o.value
-            self.emit(a, Result(status=ERROR, error=describe(o.value)))
+            self.add(self.emit(a, Result(status=ERROR, error=describe(o.value))))
         elif o.kind == TIMED_OUT:
             self.charge(a, TIMEOUT, f"no result within {self.timeout_s:g} s")
         else:
@@ -180,26 +211,28 @@ class _Loop:
         a.charged += 1
         a.notes.append(why)
         if a.charged > self.retries:
-            self.emit(a, Result(status=status, error="; ".join(a.notes)))
+            self.add(self.emit(a, Result(status=status, error="; ".join(a.notes))))
         else:
             self.log(f"{self.noun} {a.task.id}: {why}; retry {a.charged} of {self.retries}")
-            self.pending.append(a)
+            self.pending.push(a)
 
 
 def drive(
     executor,
     tasks: Sequence[Task],
     fn: Callable[[dict], dict],
-    emit: Callable[[Attempt, Result], None],
+    emit: Callable[[Attempt, Result], Sequence[Task] | None],
     *,
     timeout_s: float,
     retries: int,
     log: Callable[[str], None],
     noun: str = "task",
+    capacity: int | None = None,
 ) -> None:
-    """Run every task on ``executor``; ``emit(attempt, result)`` once per task with its final result.  Raises
+    """Run every task on ``executor``; ``emit(attempt, result)`` once per task with its final result (the tasks it
+    returns are run too).  Raises
     :class:`StopRun` (from a task or the executor) and ``KeyboardInterrupt`` (Ctrl-C, SIGTERM) as they come."""
-    _Loop(executor, tasks, fn, emit, timeout_s, retries, log, noun).run()
+    _Loop(executor, tasks, fn, emit, timeout_s, retries, log, noun, capacity).run()
 
 
 # ------------------------------------------------------------------------------- progress, signals
@@ -211,6 +244,12 @@ class Progress:
 
         self.bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=not show, dynamic_ncols=True)
         self.score, self.ok, self.failed, self.best = score, 0, 0, math.inf
+
+    def grow(self, n: int) -> None:
+        """``n`` more tasks to run (a pipeline adds tasks as results come in)."""
+        if n:
+            self.bar.total += n
+            self.bar.refresh()
 
     def add(self, record: dict) -> None:
         if record.get("success"):
@@ -302,12 +341,32 @@ def run_stage(
     log: Callable[[str], None] | None = None,
 ) -> StageRun:
     """Run the tasks of ``stage`` that ``streams`` (:class:`mh370nlp.search.store.Streams`) does not hold yet on
-    the executor ``make_executor()`` makes, streaming each result.  ``log(msg)``: progress messages (default:
-    on stderr, above the bar).  Never raises for Ctrl-C, SIGTERM or a :class:`StopRun`: see :class:`StageRun`."""
-    latest = streams.latest(t.id for t in stage.tasks)
+    the executor ``make_executor()`` makes, streaming each result, and the tasks ``stage.follow`` derives from
+    the results (stored or new).  ``log(msg)``: progress messages (default: on stderr, above the bar).  Never
+    raises for Ctrl-C, SIGTERM or a :class:`StopRun`: see :class:`StageRun`."""
+    latest = streams.latest(None if stage.follow else (t.id for t in stage.tasks))
     finished = streams.finished(latest, retry_failed=retry_failed)
-    todo = [t for t in stage.tasks if t.id not in finished]
-    run = StageRun(latest, skipped=len(stage.tasks) - len(todo))
+    payloads = streams.load_payloads(set(finished)) if stage.follow else {}
+    run = StageRun(latest)
+    seen: set[str] = set()
+
+    def resolve(tasks: Sequence[Task] | None) -> list[Task]:
+        """The tasks to run: new ones, with those finished before replaced by what follows from them."""
+        todo, queue = [], deque(tasks or ())
+        while queue:
+            t = queue.popleft()
+            if t.id in seen:
+                continue
+            seen.add(t.id)
+            if t.id in finished:
+                run.skipped += 1
+                if stage.follow is not None:
+                    queue.extend(stage.follow(latest[t.id], payloads.get(t.id)))
+            else:
+                todo.append(t)
+        return todo
+
+    todo = resolve(stage.tasks)
     if not todo:
         return run
     executor = make_executor()  # before anything is written: an unreachable cluster leaves the folder as it was
@@ -315,20 +374,26 @@ def run_stage(
     progress = Progress(len(todo), stage.name, stage.noun, show_progress, stage.score)
     say = log or (lambda msg: progress.write(f"mh370nlp: {msg}"))
 
-    def emit(a: Attempt, result: Result) -> None:
+    def emit(a: Attempt, result: Result) -> list[Task]:
         rec, payload = _record(stage, a, result)
         latest[a.task.id] = streams.write(rec, payload)
         run.ran += 1
         progress.add(rec)
+        if stage.follow is None:
+            return []
+        more = resolve(stage.follow(latest[a.task.id], payload))
+        progress.grow(len(more))
+        return more
 
     completed = closed = False
     try:
         with streams.writing(), sigterm_interrupts():
             try:
-                say(f"{len(stage.tasks)} {stage.noun}s, {run.skipped} finished before: running {len(todo)} on "
-                    f"{executor.name} into {streams.folder}")  # fmt: skip
+                first = f"{len(stage.tasks)} {stage.noun}s" if stage.follow is None else f"{stage.name}"
+                say(f"{first}, {run.skipped} finished before: running {len(todo)} on {executor.name} into "
+                    f"{streams.folder}")  # fmt: skip
                 drive(executor, todo, stage.fn, emit, timeout_s=stage.timeout_s, retries=stage.retries, log=say,
-                      noun=stage.noun)  # fmt: skip
+                      noun=stage.noun, capacity=executor.workers if stage.one_per_worker else None)  # fmt: skip
                 completed = True
             except KeyboardInterrupt as exc:
                 run.signum = getattr(exc, "signum", signal.SIGINT)

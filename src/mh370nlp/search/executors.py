@@ -6,7 +6,8 @@ Every executor has the same small interface, which :func:`mh370nlp.search.driver
 - ``wait(handles, timeout_s)``: the :class:`Outcome` of the handles that finished (none after ``timeout_s``);
 - ``cancel(handles)``: give up on running tasks (their workers are killed or restarted);
 - ``close(cancel=...)``: shut down (``cancel``: at once, killing what still runs);
-- ``capacity``: how many tasks to keep in flight; ``enforces_timeouts``: whether the executor itself ends a task
+- ``capacity``: how many tasks to keep in flight, ``workers`` how many run at once; ``enforces_timeouts``: whether
+  the executor itself ends a task
   after ``timeout_s`` (else the driver does, through ``cancel``).
 
 :class:`LocalPool` is a ``pebble.ProcessPool`` (spawn workers: CasADi objects never cross a fork): pebble kills
@@ -38,6 +39,7 @@ class InProcess:
     """Run each task in this process when it is submitted (timeouts cannot be enforced here)."""
 
     capacity = 1
+    workers = 1
     enforces_timeouts = True  # nothing to enforce: a task runs to its end before the driver sees it
     name = "in-process"
 
@@ -96,7 +98,7 @@ class LocalPool:
     def __init__(self, jobs: int, context: str = "spawn"):
         import multiprocessing
 
-        self.jobs = jobs
+        self.jobs = self.workers = jobs
         self.capacity = 2 * jobs  # queued tasks hide the latency between a result and the next task
         self.ctx = multiprocessing.get_context(context)
         self.name = f"{jobs} {context} worker process{'es' if jobs > 1 else ''}"
@@ -211,7 +213,7 @@ class DaskCluster:
         else:
             self.client, self.own = target, False
             self.address = self.client.scheduler.address
-        self.capacity = max(1, sum(self.client.nthreads().values()))
+        self.capacity = self.workers = max(1, sum(self.client.nthreads().values()))
         self.name = f"Dask at {self.address} ({self.capacity} threads)"
         self.last_probe = time.monotonic()
         self.submitted: set = set()

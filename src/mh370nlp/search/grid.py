@@ -64,10 +64,12 @@ _PER_POINT = _ARRAYS[4:]  # what the evaluator returns per trajectory
 
 # ----------------------------------------------------------------------------------------- weather
 class _ChunkWeather:
-    """The weather as :class:`FlightModel` sees it while one chunk (one flight level) is integrated.
+    """The weather as :class:`FlightModel` sees it while one chunk is integrated.
 
     Duck-types :meth:`WeatherGrid.uvt`: clamps to the grid box like ``weather.with_policy("clamp")`` (without
-    the warning), ORs each trajectory's out-of-box flag into ``left`` and times itself (``seconds``)."""
+    the warning), ORs each trajectory's out-of-box flag into ``left`` and times itself (``seconds``).  A chunk at
+    one flight level fixes ln p once and time once per RK4 stage (a bilinear lookup per trajectory); a chunk of
+    several flight levels fixes time once per stage (a trilinear lookup in ln p, lat, lon per trajectory)."""
 
     def __init__(self, weather: WeatherGrid, n: int, p_hpa, mode: str):
         self.weather = weather
@@ -75,16 +77,21 @@ class _ChunkWeather:
         self.n = n
         self.left = np.zeros(n, dtype=bool)
         self.seconds = 0.0
-        self.p_hpa = float(p_hpa) if np.ndim(p_hpa) == 0 else np.nan  # several pressures: the 4-D lookup
-        self.fast = mode == "fast" and weather.method == "linear" and np.isfinite(self.p_hpa)
+        linear = mode == "fast" and weather.method == "linear"
+        self.p_hpa = float(p_hpa) if np.ndim(p_hpa) == 0 else np.asarray(p_hpa, dtype=float)
+        self.fast = linear and np.ndim(p_hpa) == 0
+        self.mixed = linear and np.ndim(p_hpa) == 1 and np.size(p_hpa) == n
+        self._t_key: float | None = None
         if self.fast:
             self._at_p = weather.at_pressure(self.p_hpa)  # (time, lat, lon), or (lat, lon) for one analysis
-            self._t_key: float | None = None
-            self._at_t = self._at_p
+        elif self.mixed:
+            self._at_p = weather.kernel()  # (time, ln p, lat, lon): ln p in hPa, clamped (as at_pressure)
+            self._lnp = np.log(np.clip(self.p_hpa, *weather.pressures_hpa[[0, -1]]))
+        self._at_t = self._at_p if (self.fast or self.mixed) else None
 
     def _field_at(self, t_s: float):
-        """The (lat, lon) kernel at time ``t_s`` and the chunk's pressure.  The last one is kept: RK4's two
-        midpoint stages share their time."""
+        """The kernel at time ``t_s`` (and the chunk's pressure).  The last one is kept: RK4's two midpoint
+        stages share their time."""
         if t_s != self._t_key and "time" in self._at_p.names:
             self._at_t = self._at_p.fix("time", t_s)
             self._t_key = t_s
@@ -94,16 +101,15 @@ class _ChunkWeather:
     def uvt(self, t_s, p_hpa, lat_deg, lon_deg):
         t0 = time.perf_counter()
         lat, lon = np.asarray(lat_deg, dtype=float), np.asarray(lon_deg, dtype=float)
-        if (
-            self.fast
-            and np.ndim(t_s) == 0
-            and np.ndim(p_hpa) == 0
-            and float(p_hpa) == self.p_hpa
-            and lat.shape == lon.shape == (self.n,)
-        ):
+        if self.fast:
+            same_p = np.ndim(p_hpa) == 0 and float(p_hpa) == self.p_hpa
+        else:  # the model recomputes the chunk's pressures from its FLs: the same numbers
+            same_p = self.mixed and np.shape(p_hpa) == (self.n,) and np.array_equal(p_hpa, self.p_hpa)
+        if (self.fast or self.mixed) and np.ndim(t_s) == 0 and same_p and lat.shape == lon.shape == (self.n,):
             t = float(t_s)
             self.flag(t, self.p_hpa, lat, lon)
-            u, v, tk = self._field_at(t)(lat, lon)
+            field = self._field_at(t)
+            u, v, tk = field(lat, lon) if self.fast else field(self._lnp, lat, lon)
         else:
             self.flag(t_s, p_hpa, lat, lon)
             with warnings.catch_warnings():

@@ -16,14 +16,11 @@ main process hashed.  The output folder is locked for the whole run.
 
 from __future__ import annotations
 
-import os
-import socket
 import sys
-import threading
 import time
 import warnings
 from collections.abc import Callable, Iterable
-from dataclasses import fields, replace
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -33,11 +30,12 @@ from ..results.io import json_safe
 from .clusters import cluster_runs
 from .driver import Stage, StageRun, StopRun, Task, describe, run_stage
 from .executors import executor_factory, is_in_process
-from .fingerprint import InputFiles, check_file, open_inputs, setup_id
+from .fingerprint import InputFiles, open_inputs, setup_id
 from .starts import Start, start_grid, sweep_problem, sweep_settings
 from .status import ERROR, OK, OUTSIDE_WEATHER, SOLVER_FAILED
 from .store import FolderLock, Streams
 from .summary import SweepResult, build_summary, weather_info, write_outputs
+from .worker import problem_for, remember_weather, solver_for, worker_name
 
 RUNS_FILE = "runs.jsonl"
 SOLUTIONS_FILE = "solutions.jsonl"
@@ -79,72 +77,7 @@ def problem_overrides(problem: Problem) -> dict[str, Any]:
     }
 
 
-# ----------------------------------------------------------------------------- the worker side
-# Module-level caches of a worker process (or of the main process with jobs=1): the problem per setup, and
-# per thread the weather grid (by its sha256) and the solver of a setup.  Never rebuilt per start.
-_PROBLEMS: dict[str, Problem] = {}
-_WEATHER: dict[tuple, Any] = {}
-_SOLVERS: dict[tuple, Any] = {}
-_CACHE_LOCK = threading.Lock()
-
-
-def _problem_for(task: dict) -> Problem:
-    if task.get("problem") is not None:
-        return task["problem"]
-    key = task["setup"]
-    with _CACHE_LOCK:
-        prob = _PROBLEMS.get(key)
-    if prob is None:
-        p = task["inputs"]["problem"]
-        base = load_problem(p["path"])
-        check_file("problem", p["path"], p["sha256"], base.sha256)
-        prob = sweep_problem(replace(base, **task["overrides"]))
-        with _CACHE_LOCK:
-            _PROBLEMS[key] = prob
-    return prob
-
-
-def remember_weather(grid) -> None:
-    """Put an open weather grid in this thread's cache (the main process's grid, for ``jobs=1``)."""
-    _WEATHER[(threading.get_ident(), grid.sha256, grid.method, grid.out_of_domain)] = grid
-
-
-def _weather_for(task: dict, problem: Problem):
-    from ..weather import open_weather
-
-    w = task["inputs"]["weather"]
-    key = (threading.get_ident(), w["sha256"], problem.weather_method, problem.weather_out_of_domain)
-    grid = _WEATHER.get(key)
-    if grid is None:
-        grid = open_weather(w["path"], method=problem.weather_method, out_of_domain=problem.weather_out_of_domain)
-        check_file("weather", w["path"], w["sha256"], grid.sha256)
-        _WEATHER[key] = grid
-    return grid
-
-
-def _solver_for(task: dict, problem: Problem):
-    from ..nlp.solver import Solver
-
-    skey = (threading.get_ident(), task["setup"])  # the setup covers every input's content
-    solver = _SOLVERS.get(skey)
-    if solver is None:
-        grid = _weather_for(task, problem)
-        hs = task["inputs"]["handshakes"]
-        check_file("handshake table", hs["path"], hs["sha256"])
-        solver = Solver(problem, grid, fl_fixed=float(task["start"]["params"]["fl"]))
-        check_file("handshake table", hs["path"], hs["sha256"])  # unchanged while the solver read it
-        with _CACHE_LOCK:
-            _SOLVERS[skey] = solver
-    return solver
-
-
-def _worker_name() -> str:
-    name = f"{socket.gethostname()}:{os.getpid()}"
-    th = threading.current_thread()
-    return name if th is threading.main_thread() else f"{name}/{th.name}"
-
-
-def _record_of(sol, problem: Problem) -> dict[str, Any]:
+def record_of(sol, problem: Problem) -> dict[str, Any]:
     p = sol.parameters
     status = sol.solver.get("status")
     if sol.success:
@@ -182,12 +115,12 @@ def solve_start(task: dict) -> dict:
     record: dict[str, Any] = {"status": ERROR, "success": False, "error": None}
     payload = None
     try:
-        problem = _problem_for(task)
+        problem = problem_for(task)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            solver = _solver_for(task, problem)
+            solver = solver_for(task, problem, task["start"]["params"]["fl"])
             sol = solver.solve(dict(task["start"]["params"]))
-        record.update(_record_of(sol, problem))
+        record.update(record_of(sol, problem))
         if sol.success:
             payload = json_safe(sol.to_dict())
     except StopRun:  # an input changed: no result of this start is true to the sweep's inputs
@@ -197,7 +130,7 @@ def solve_start(task: dict) -> dict:
     except Exception as exc:  # a fault of this start must not stop the sweep
         record["error"] = describe(exc)
     record["wall_time_s"] = time.perf_counter() - t0
-    record["worker"] = _worker_name()
+    record["worker"] = worker_name()
     return {"record": json_safe(record), "payload": payload}
 
 

@@ -2,7 +2,8 @@
 
 ``ok``: the task succeeded.  Permanent failures (deterministic: re-run only with ``--retry-failed``):
 ``solver-failed`` (IPOPT did not converge), ``outside-weather`` (the solved trajectory leaves the weather grid),
-``error`` (the task raised, e.g. a user error).  Transient failures (the machine's fault, not the task's: a
+``infeasible`` (a hard fuel constraint cannot be met at that flight level), ``error`` (the task raised, e.g. a
+user error).  Transient failures (the machine's fault, not the task's: a
 re-run of the same command re-runs them): ``timeout`` (no result within the stage's timeout, retries used up),
 ``worker-died`` (its worker process died, retries used up).
 """
@@ -12,12 +13,13 @@ from __future__ import annotations
 OK = "ok"
 SOLVER_FAILED = "solver-failed"
 OUTSIDE_WEATHER = "outside-weather"
+INFEASIBLE = "infeasible"
 ERROR = "error"
 TIMEOUT = "timeout"
 WORKER_DIED = "worker-died"
 
-STATUSES = (OK, SOLVER_FAILED, OUTSIDE_WEATHER, ERROR, TIMEOUT, WORKER_DIED)
-PERMANENT_FAILURES = (SOLVER_FAILED, OUTSIDE_WEATHER, ERROR)
+STATUSES = (OK, SOLVER_FAILED, OUTSIDE_WEATHER, INFEASIBLE, ERROR, TIMEOUT, WORKER_DIED)
+PERMANENT_FAILURES = (SOLVER_FAILED, OUTSIDE_WEATHER, INFEASIBLE, ERROR)
 TRANSIENT_FAILURES = (TIMEOUT, WORKER_DIED)
 
 

@@ -174,12 +174,13 @@ class Streams:
         self._writers: tuple[JsonlWriter, JsonlWriter] | None = None
 
     # ---- reading
-    def latest(self, ids: Iterable[str]) -> dict[str, dict]:
-        """The latest record of each task of ``ids`` (as read when the streams were opened, plus this run's)."""
-        ids = set(ids)
+    def latest(self, ids: Iterable[str] | None) -> dict[str, dict]:
+        """The latest record of each task of ``ids`` (``None``: of every task), as read when the streams were
+        opened, plus this run's."""
+        ids = None if ids is None else set(ids)
         out: dict[str, dict] = {}
         for r in self._records:
-            if r.get("id") in ids and r.get("status") in STATUSES:
+            if (ids is None or r.get("id") in ids) and r.get("status") in STATUSES:
                 out[r["id"]] = r
         return out
 

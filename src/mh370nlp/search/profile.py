@@ -1,0 +1,167 @@
+"""The NLP stages of the pipeline: the polish of a basin's best point and the flight-level profile, each solve a
+task and the document of its optimum another.
+
+The profile is the optimum at every FL of a region box's FL axis, the FL held fixed (only bounds: one solver per
+worker).  It starts at the FL of the polished basin and walks up and down the axis, starting each FL from its
+neighbour's optimum (or, when that FL had none, from the nearest optimum below it in the walk).
+
+With a hard fuel constraint an FL at which no speed within the NLP's bounds can burn the fuel exactly by t7 has
+no feasible point: before IPOPT is run, the fuel at t7 of the start's TTT and TK at speeds across the bounds is
+simulated; when it has one sign at all of them the FL is recorded ``infeasible`` (and so is an FL at which IPOPT
+itself finds the problem infeasible).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+from ..core.errors import WeatherDomainError
+from ..results.io import json_safe
+from .driver import StopRun, describe
+from .status import ERROR, INFEASIBLE, OK, OUTSIDE_WEATHER, SOLVER_FAILED
+from .worker import problem_for, solver_for, worker_name
+
+FEASIBILITY_SPEEDS = 9  # speeds across the bounds at which a hard fuel constraint's sign is looked at
+IPOPT_INFEASIBLE = ("Infeasible_Problem_Detected", "Restoration_Failed")
+
+
+def fuel_sign_check(solver, params: dict[str, float]) -> str | None:
+    """Why a hard fuel constraint cannot be met at the start's FL (or ``None``): the fuel at t7 keeps one sign
+    at speeds across the speed bounds (TTT and TK of the start)."""
+    nlp = solver.nlp
+    lo, hi = nlp.bounds["speed"]
+    speeds = np.linspace(lo, hi, FEASIBILITY_SPEEDS)
+    fuel = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for v in speeds:
+            p = np.array([params["ttt_min"], params["tk_deg"], v, params["fl"]], dtype=float)
+            fuel.append(float(nlp.simulate(p)[3, -1]))
+    fuel = np.array(fuel)
+    key = solver.problem.speed_key
+    if np.all(fuel > 0):
+        return (f"infeasible at FL {params['fl']:g}: fuel is left at t7 at every {key} in [{lo:g}, {hi:g}] "
+                f"(at least {1000 * fuel.min():.0f} kg)")  # fmt: skip
+    if np.all(fuel < 0):
+        return (f"infeasible at FL {params['fl']:g}: the fuel runs out before t7 at every {key} in "
+                f"[{lo:g}, {hi:g}] (at least {-1000 * fuel.max():.0f} kg short)")  # fmt: skip
+    return None
+
+
+def _nlp_result_dict(res) -> dict:
+    return {"success": bool(res.success), "status": res.status, "iterations": int(res.iterations),
+            "wall_time_s": float(res.wall_time_s), "objective": float(res.objective),
+            "params": [float(v) for v in res.params], "nodes_x": np.asarray(res.nodes_x).tolist(),
+            "start": {k: float(v) for k, v in res.start.items()}, "bfo_bias_hz": float(res.bfo_bias_hz)}  # fmt: skip
+
+
+def _hold(solver, fl: float) -> None:
+    """The solver's FL held at ``fl`` (only bounds: the same graph and IPOPT instance)."""
+    solver.nlp.bounds = {**solver.nlp.bounds, "fl": (float(fl), float(fl))}
+
+
+def solve_task(task: dict) -> dict:
+    """A polish or a profile step: IPOPT from the start, at the start's FL (the document of the optimum is
+    :func:`document_task`, so that the next FL's solve need not wait for it).  A hard fuel constraint that
+    cannot be met at the FL is ``infeasible`` without IPOPT; so is an FL at which IPOPT finds it infeasible."""
+    from ..nlp.transcription import PARAM_NAMES
+
+    t0 = time.perf_counter()
+    rec: dict = {"status": ERROR, "success": False, "error": None}
+    payload = None
+    try:
+        problem = problem_for(task)
+        params = dict(task["start"]["params"])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            solver = solver_for(task, problem, params["fl"])
+            why = fuel_sign_check(solver, params) if problem.fuel_constraint == "hard" else None
+            if why is None:
+                _hold(solver, params["fl"])
+                res = solver.nlp.solve({k: params[k] for k in PARAM_NAMES})
+        if why is not None:
+            rec.update(status=INFEASIBLE, error=why)
+        else:
+            p = res.params
+            key = problem.speed_key
+            optimum = {"ttt_min": float(p[0]), "tk_deg": float(p[1] % 360.0), "tk_unwrapped_deg": float(p[1]),
+                       key: float(p[2]), "fl": float(p[3])}  # fmt: skip
+            status = OK if res.success else (INFEASIBLE if res.status in IPOPT_INFEASIBLE else SOLVER_FAILED)
+            rec.update(status=status, success=bool(res.success), optimum=optimum, objective=float(res.objective),
+                       ipopt_status=res.status, iterations=int(res.iterations), solve_time_s=float(res.wall_time_s),
+                       error=None if res.success else f"IPOPT {res.status}")  # fmt: skip
+            payload = {"nlp": _nlp_result_dict(res)}
+    except StopRun:
+        raise
+    except Exception as exc:  # a fault of this solve must not stop the run
+        rec["error"] = describe(exc)
+    rec["wall_time_s"] = time.perf_counter() - t0
+    rec["worker"] = worker_name()
+    return {"record": json_safe(rec), "payload": payload}
+
+
+def document_task(task: dict) -> dict:
+    """The solution document of a solve's result (every section, the uncertainty of an optimum included)."""
+    from ..nlp.transcription import NlpResult
+    from .multistart import record_of
+
+    t0 = time.perf_counter()
+    rec: dict = {"status": ERROR, "success": False, "error": None}
+    payload = None
+    try:
+        problem = problem_for(task)
+        r = dict(task["result"])
+        res = NlpResult(**{**r, "params": np.asarray(r["params"], dtype=float),
+                           "nodes_x": np.asarray(r["nodes_x"], dtype=float)})  # fmt: skip
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            solver = solver_for(task, problem, res.params[3])
+            _hold(solver, res.params[3])
+            sol = solver.solution(res)
+        rec.update(record_of(sol, problem))
+        if rec["status"] == SOLVER_FAILED and any(s in str(rec.get("ipopt_status")) for s in IPOPT_INFEASIBLE):
+            rec["status"] = INFEASIBLE
+        if sol.success:
+            payload = json_safe(sol.to_dict())
+    except StopRun:
+        raise
+    except WeatherDomainError as exc:
+        rec.update(status=OUTSIDE_WEATHER, error=str(exc))
+    except Exception as exc:
+        rec["error"] = describe(exc)
+    rec["wall_time_s"] = time.perf_counter() - t0
+    rec["worker"] = worker_name()
+    return {"record": json_safe(rec), "payload": payload}
+
+
+def prepare_task(task: dict) -> dict:
+    """Build what the NLP stages need in this worker before they need it: the solver, its IPOPT instance, the
+    functions of a solution document and of the covariance (a forward evaluation builds them)."""
+    from ..nlp.covariance import sensitivity_function
+
+    t0 = time.perf_counter()
+    rec = {"status": OK, "success": True, "worker": worker_name()}
+    try:
+        problem = problem_for(task)
+        start = dict(task["start"]["params"])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            solver = solver_for(task, problem, start["fl"])
+            solver.nlp.build()
+            sensitivity_function(solver.nlp)
+            solver.evaluate([start[k] for k in ("ttt_min", "tk_deg", "speed", "fl")])
+    except Exception as exc:  # a worker that cannot prepare still runs its tasks (and reports their faults)
+        rec.update(status=ERROR, success=False, error=describe(exc))
+    rec["wall_time_s"] = time.perf_counter() - t0
+    return {"record": rec, "payload": None}
+
+
+def walk(axis: np.ndarray, f0: float) -> tuple[list[float], list[float]]:
+    """The FLs of ``axis`` above and below ``f0``, nearest first."""
+    axis = np.asarray(axis, dtype=float)
+    up = [float(v) for v in axis if v > f0 + 1e-9]
+    down = [float(v) for v in axis[::-1] if v < f0 - 1e-9]
+    return up, down
