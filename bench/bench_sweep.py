@@ -1,133 +1,120 @@
-"""Benchmark: the NLP sweep against the complete grid on the pleter2016 refined box, in the same run (issue 4).
+"""Benchmark: the default ``mh370nlp sweep`` (the pipeline) against the complete grid (``--method grid``), both as a
+user runs them, in the same run (issue 12).
 
-Shows (1) the NLP sweep's best epsilon is no worse than the grid's best, (2) every family of the grid
-(a connected group of points with epsilon <= 25 km) holds at least one NLP optimum, and (3) both wall times
-and their ratio.  Both use the fuel constraint off (the paper's search; fuel is reported, not imposed).
+Each repetition runs both commands (alternating which goes first) into fresh folders and measures the wall time
+and the CPU time of the command (its own and its workers'); it then reads both summaries and reports:
 
-    .venv/bin/python bench/bench_sweep.py [-j 2] [--out out/bench_sweep]
-    .venv/bin/python bench/bench_sweep.py --quick [-j 2]   # the NLP sweep alone, 4 FLs, in-process and -j N
+- the time ratio pipeline / grid (target <= 0.2) and the pipeline's time (target < 60 s);
+- the best epsilon of each (the pipeline's optima and consistent points against the grid's points);
+- the share of the grid's consistent points (epsilon <= threshold) that the pipeline's region holds (>= 95 %);
+- the pipeline's stages: tasks, trajectories or solves, summed task time (CPU) per stage.
+
+The figures are medians over the repetitions (the machine is shared: a single run is noisy).
+
+    .venv/bin/python bench/bench_sweep.py [-j 2] [--repeat 3] [--problem problems/pleter2016.toml]
+    .venv/bin/python bench/bench_sweep.py --pipeline-only [--repeat 3]   # the pipeline alone, with its stages
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import resource
 import shutil
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
-from mh370nlp.inputs.problem import Axis, load_problem
-from mh370nlp.search.grid import grid_search
-from mh370nlp.search.multistart import run_sweep
-from mh370nlp.weather import open_weather
-
 ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "mh370nlp"]
 
 
-# NLP starts: one per FL of the refined box (FL is a fixed parameter of each solve), at TTT 12 min, TK 188 deg,
-# M 0.84.  (--start-mach 0.85 / --start-ttt 11 shows a slower start: 26 IPOPT iterations instead of 8.)
-def bench_box(ttt: float, tk: float, mach: float, fl_top: float = 430.0) -> dict:
+def run(args: list[str], out: Path) -> dict:
+    """One command into ``out``: wall and CPU seconds (the command and its children), and its summary."""
+    if out.exists():
+        shutil.rmtree(out)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    done = subprocess.run([*CLI, *args, "-o", str(out), "-q"], capture_output=True, text=True, cwd=ROOT)
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(args)}: exit {done.returncode}\n{done.stderr}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"wall_s": wall, "cpu_s": cpu, "summary": json.loads((out / "summary.json").read_text())}
+
+
+def key(params: dict, speed: str) -> tuple:
+    return tuple(round(float(params[k]), 6) for k in ("ttt_min", "tk_deg", speed, "fl"))
+
+
+def compare(pipe: dict, grid: dict) -> dict:
+    """Best epsilon and the coverage of the grid's consistent points by the pipeline's region."""
+    thr = grid["threshold_km"]
+    speed = "mach" if "mach" in (grid["solutions"] or [{}])[0].get("parameters", {"mach": 0}) else "tas_kt"
+    gpts = {key({**s["parameters"], "tk_deg": s["parameters"]["tk_unwrapped_deg"]}, speed): s["epsilon_km"]
+            for s in grid["solutions"] if s["epsilon_km"] <= thr}  # fmt: skip
+    ppts = {key(p["parameters"], speed): p["epsilon_km"] for r in pipe["region"] for p in r["points"]}
+    held = [k for k in gpts if k in ppts]
+    eps_diff = max((abs(gpts[k] - ppts[k]) for k in held), default=0.0)
+    best_pipe = min([s["epsilon_km"] for s in pipe["solutions"]] + list(ppts.values()))
     return {
-        "ttt_min": Axis(ttt, ttt, 1.0),
-        "tk_deg": Axis(tk, tk, 1.0),
-        "speed": Axis(mach, mach, 0.01),
-        "fl": Axis(340.0, fl_top, 10.0),
+        "grid_consistent": len(gpts),
+        "pipeline_consistent": len(ppts),
+        "held": len(held),
+        "coverage": len(held) / len(gpts) if gpts else 1.0,
+        "max_eps_diff_km": eps_diff,
+        "grid_best_km": min(gpts.values()) if gpts else float("nan"),
+        "pipeline_best_km": best_pipe,
     }
 
 
-def time_sweep(problem, jobs: int) -> tuple[float, object]:
-    out = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
-    t = time.perf_counter()
-    sw = run_sweep(problem, out, jobs=jobs, boxes=["bench"], quiet=True, progress=False)
-    dt = time.perf_counter() - t
-    shutil.rmtree(out)
-    return dt, sw
-
-
-def quick(problem, jobs: int) -> None:
-    """The sweep machinery's own cost: 4 starts (FL 340-370) in this process and on -j N worker processes."""
-    for j in sorted({1, jobs}):
-        dt, sw = time_sweep(problem, j)
-        best = min(s["epsilon_km"] for s in sw.solutions)
-        print(f"NLP sweep -j {j} ({sw.backend}): {sw.counts['starts']} starts, {dt:.1f} s wall, "
-              f"{sw.counts['succeeded']} converged, best epsilon {best:.3f} km")  # fmt: skip
-
-
-def main():
+def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("-j", "--jobs", type=int, default=2)
-    ap.add_argument("--out", default=None, help="keep the sweep's output folder here")
-    ap.add_argument("--start-ttt", type=float, default=12.0)
-    ap.add_argument("--start-tk", type=float, default=188.0)
-    ap.add_argument("--start-mach", type=float, default=0.84)
-    ap.add_argument("--quick", action="store_true", help="the NLP sweep alone on 4 FLs (no grid)")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--problem", default="problems/pleter2016.toml")
+    ap.add_argument("--pipeline-only", action="store_true")
     a = ap.parse_args()
-    problem = replace(load_problem(ROOT / "problems" / "pleter2016.toml"), fuel_constraint="off")
-    box = bench_box(a.start_ttt, a.start_tk, a.start_mach, fl_top=370.0 if a.quick else 430.0)
-    problem = replace(problem, sweep=replace(problem.sweep, starts={**problem.sweep.starts, "bench": box}))
-    if a.quick:
-        quick(problem, a.jobs)
-        return
-    weather = open_weather(problem.weather_path)
-
-    t = time.perf_counter()
-    grid = grid_search(problem, weather, box="refined", workers=a.jobs)
-    t_grid = time.perf_counter() - t
-    fams = grid.families(25.0)
-    grid_best = float(np.nanmin(grid.epsilon_km))
-
-    out = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="bench_sweep_"))
-    if out.exists():
-        shutil.rmtree(out)
-    t = time.perf_counter()
-    sw = run_sweep(problem, out, jobs=a.jobs, boxes=["bench"], quiet=True, progress=False)
-    t_nlp = time.perf_counter() - t
-    sols = [s for s in sw.solutions if s.get("success", True)]
-    nlp_best = min(s["epsilon_km"] for s in sols)
-    opts = [
-        {
-            "ttt_min": s["parameters"]["ttt_min"],
-            "tk_deg": s["parameters"]["tk_unwrapped_deg"],
-            "speed": s["parameters"]["mach"],
-            "fl": s["parameters"]["fl"],
-            "eps": s["epsilon_km"],
-        }  # fmt: skip
-        for s in sols
-    ]
-    w_s, i_s = grid.meta.get("weather_s", 0), grid.meta.get("integration_s", 0)
-    print(f"grid: {len(grid)} points, {t_grid:.1f} s wall (-j {a.jobs}); weather {w_s:.1f} s, integration {i_s:.1f} s")
-    print(
-        f"      best epsilon {grid_best:.3f} km; {int(grid.consistent(25.0).sum())} consistent points, "
-        f"{len(fams)} families"
-    )
-    print(f"NLP:  {sw.counts['starts']} starts, {t_nlp:.1f} s wall (-j {a.jobs}), {len(sw.clusters)} distinct optima, "
-          f"best epsilon {nlp_best:.3f} km")  # fmt: skip
-    ok_best = nlp_best <= grid_best + 1e-6
-    print(f"NLP best <= grid best: {ok_best} ({nlp_best:.3f} vs {grid_best:.3f} km)")
-    # A grid family is a set of grid points; an NLP optimum is a point of the continuous parameter space.  The
-    # family holds an optimum of the sweep when the local optimum of the family's basin -- IPOPT started from the
-    # family's best grid point, at its FL -- is one of the sweep's optima (same cluster tolerances).  These check
-    # solves are not part of the timed sweep.
-    from mh370nlp.nlp.solver import Solver
-
-    checker = Solver(problem, weather, fl_fixed=float(fams[0]["best"]["fl"]) if fams else 390.0)
-    tol = problem.sweep.cluster_tol
-    all_found = True
-    for i, fam in enumerate(fams):
-        b = fam["best"]
-        basin = checker.solve({"ttt_min": b["ttt_min"], "tk_deg": b["tk_deg"], "speed": b["speed"], "fl": b["fl"]})
-        bp = basin.parameters
-        bv = {"ttt_min": bp["ttt_min"], "tk_deg": bp["tk_unwrapped_deg"], "speed": bp["mach"], "fl": bp["fl"]}
-        hits = [o for o in opts if all(abs(o[k] - bv[k]) <= tol[k] for k in bv)]
-        all_found &= bool(hits)
-        print(f"family {i}: {fam['size']} points, best {fam['best_epsilon_km']:.3f} km at FL {b['fl']:.0f} "
-              f"TK {b['tk_deg']:.0f}; basin optimum eps {basin.epsilon_km:.3f} km TK {bv['tk_deg']:.2f} "
-              f"-> {'found by the sweep' if hits else 'NOT in the sweep'}")  # fmt: skip
-    print(f"every family holds an NLP optimum: {all_found}")
-    print(f"time ratio NLP / grid = {t_nlp / t_grid:.3f} (target <= 0.2)")
+    tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
+    rows = []
+    for i in range(a.repeat):
+        order = ["pipeline", "grid"] if i % 2 == 0 else ["grid", "pipeline"]
+        if a.pipeline_only:
+            order = ["pipeline"]
+        res = {}
+        for m in order:
+            extra = ["--method", "grid"] if m == "grid" else []
+            res[m] = run(["sweep", a.problem, "-j", str(a.jobs), *extra], tmp / f"{m}{i}")
+        row = {f"{m}_{k}": v[k] for m, v in res.items() for k in ("wall_s", "cpu_s")}
+        row["stages"] = res["pipeline"]["summary"]["stages"]
+        if "grid" in res:
+            row.update(compare(res["pipeline"]["summary"], res["grid"]["summary"]))
+            row["ratio_wall"] = row["pipeline_wall_s"] / row["grid_wall_s"]
+            row["ratio_cpu"] = row["pipeline_cpu_s"] / row["grid_cpu_s"]
+        rows.append(row)
+        print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items() if k != "stages"}))
+    shutil.rmtree(tmp)
+    med = {k: statistics.median(r[k] for r in rows) for k in rows[0] if isinstance(rows[0][k], (int, float))}
+    print(f"\nmedians over {a.repeat} runs (-j {a.jobs}):")
+    for k, v in med.items():
+        print(f"  {k:22s} {v:10.3f}")
+    stages = {}
+    for r in rows:
+        for s, v in r["stages"].items():
+            if isinstance(v, dict):
+                stages.setdefault(s, []).append(v)
+    print("\npipeline stages (medians): tasks, points, summed task CPU s")
+    for s, vs in stages.items():
+        print(f"  {s:10s} {statistics.median(v['tasks'] for v in vs):5.0f} {statistics.median(v['points'] for v in vs):7.0f}"
+              f" {statistics.median(v['cpu_time_s'] for v in vs):8.2f}")  # fmt: skip
+    if not a.pipeline_only:
+        ok = med["ratio_wall"] <= 0.2 and med["pipeline_wall_s"] < 60 and med["coverage"] >= 0.95
+        ok &= med["pipeline_best_km"] <= med["grid_best_km"] + 1e-6
+        print(f"\ntargets (ratio <= 0.2, < 60 s, best eps no worse, coverage >= 95 %): {'met' if ok else 'NOT met'}")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,8 @@ EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130; SIGTERM: 143
 
 def _resume_command(args) -> str:
     parts = ["mh370nlp", "sweep", args.problem, "-o", args.output]
+    if args.method != "pipeline":
+        parts += ["--method", args.method]
     if args.jobs is not None:
         parts += ["-j", str(args.jobs)]
     if args.dask:
@@ -34,9 +36,11 @@ def _resume_command(args) -> str:
 def _interrupted(exc, args) -> int:
     c = exc.result.counts
     how = "interrupted" if exc.signum == signal.SIGINT else f"stopped by {signal.Signals(exc.signum).name}"
+    done = (
+        f"{exc.result.ran} tasks done now" if args.method == "pipeline" else f"{c['done']} of {c['starts']} starts done"
+    )
     print(
-        f"mh370nlp: {how}: {c['done']} of {c['starts']} starts done and kept in {exc.result.out_dir}; "
-        f"resume with:\n  {_resume_command(args)}",
+        f"mh370nlp: {how}: {done} and kept in {exc.result.out_dir}; resume with:\n  {_resume_command(args)}",
         file=sys.stderr,
     )
     return 128 + int(exc.signum)
@@ -52,11 +56,17 @@ def _report(result, args) -> None:
         f"{result.summary['problem']['name']}: method {result.summary['method']}, "
         f"{result.ran} run now, {result.skipped} finished before"
     )
-    print(result.report(top=10))
+    if result.summary["method"] == "pipeline":
+        from ..search.pipetables import format_pipeline_report
+
+        print(format_pipeline_report(result.summary, top=10))
+    else:
+        print(result.report(top=10))
     print(f"\nwrote {', '.join(p.name for p in result.paths)} in {result.out_dir}")
     if c.get("failed"):
+        what = "solve(s)" if result.summary["method"] == "pipeline" else "start(s)"
         print(
-            f"{c['failed']} start(s) failed: see {result.out_dir / 'runs.jsonl'} (status, error); a re-run re-runs "
+            f"{c['failed']} {what} failed: see {result.out_dir / 'runs.jsonl'} (status, error); a re-run re-runs "
             "those that timed out or whose worker died, --retry-failed the others"
         )
 
@@ -65,10 +75,11 @@ def cmd_sweep(args) -> int:
     from ..inputs.problem import load_problem
     from ..search.gridmethod import run_grid
     from ..search.multistart import SweepInterrupted, run_sweep
+    from ..search.pipeline import run_pipeline
     from .solve import apply_overrides
 
     if args.method == "grid" and args.dask:
-        raise Mh370Error("--dask is for --method nlp (the grid method runs here, -j N in N processes)")
+        raise Mh370Error("--dask is for --method pipeline or nlp (the grid method runs here, -j N in N processes)")
     problem = apply_overrides(load_problem(args.problem), args)
     out = args.output
     if args.method == "grid":
@@ -76,8 +87,9 @@ def cmd_sweep(args) -> int:
             problem, out, weather=args.weather, boxes=args.box, threshold_km=args.threshold_km, jobs=args.jobs
         )
     else:
+        run = run_pipeline if args.method == "pipeline" else run_sweep
         try:
-            result = run_sweep(
+            result = run(
                 problem,
                 out,
                 weather=args.weather,
@@ -91,19 +103,22 @@ def cmd_sweep(args) -> int:
         except SweepInterrupted as exc:
             return _interrupted(exc, args)
     _report(result, args)
-    if result.counts["done"] and not result.counts.get("succeeded", result.counts["done"] - result.counts["failed"]):
-        raise SolveError(f"no start converged ({result.counts['done']} failed): see {result.out_dir / 'runs.jsonl'}")
+    c = result.counts
+    if c["done"] and not c.get("succeeded", c["done"] - c["failed"]) and not c.get("consistent"):
+        raise SolveError(f"no start converged ({c['done']} failed): see {result.out_dir / 'runs.jsonl'}")
     return 0
 
 
 def add_sweep_parser(sub) -> None:
     s = sub.add_parser(
         "sweep",
-        help="solve from every start of the [sweep] boxes, group the optima, write summary and tables",
-        description="The multistart sweep: the NLP from every point of the start boxes of [sweep.starts] "
-        "(in worker processes or on a Dask cluster), the distinct optima, the consistent solutions "
-        "(epsilon <= threshold) and their end points on the 7th arc. Re-running into the same folder skips "
-        "finished starts. --method grid writes the same outputs from the grid method.",
+        help="the search: screen, basins, NLP optima at every FL, the consistent region, the density on the 7th arc",
+        description="The pipeline (the default): a coarse vectorised screen of the region boxes ([sweep] region) "
+        "and of the [sweep.screen] boxes, an NLP polish of each basin, the optimum at every FL of the box, every "
+        "grid point with epsilon <= threshold (the consistent region, with fuel errors), the uncertainty of the "
+        "optima and the probability along the 7th arc (in worker processes or on a Dask cluster). Re-running "
+        "into the same folder resumes. --method nlp: the NLP from every start of [sweep.starts]; --method grid: "
+        "the forward model at every point of the [search] boxes.",
     )
     s.add_argument("problem", help="problem file (TOML), e.g. problems/pleter2016.toml")
     s.add_argument("-o", "--output", required=True, help="output folder (runs.jsonl, summary.json, tables)")
@@ -125,7 +140,8 @@ def add_sweep_parser(sub) -> None:
         nargs="+",
         action="extend",
         metavar="NAME",
-        help="start boxes to run (default: sweep.boxes; with --method grid: the [search] boxes)",
+        help="the region boxes (default: sweep.region); with --method nlp the start boxes (default: sweep.boxes); "
+        "with --method grid the [search] boxes",
     )
     s.add_argument(
         "--weather",
@@ -140,9 +156,10 @@ def add_sweep_parser(sub) -> None:
     )
     s.add_argument(
         "--method",
-        choices=("nlp", "grid"),
-        default="nlp",
-        help="nlp: the multistart NLP sweep (default); grid: the grid method (mh370nlp.search.grid)",
+        choices=("pipeline", "nlp", "grid"),
+        default="pipeline",
+        help="pipeline: screen, basins, NLP, region and density (default); nlp: the multistart NLP sweep; grid: "
+        "the grid method (mh370nlp.search.grid)",
     )
     s.add_argument("--fuel", choices=("hard", "soft", "off"), default=None, help="fuel exhaustion at t7")
     s.add_argument(
@@ -151,8 +168,8 @@ def add_sweep_parser(sub) -> None:
     s.add_argument(
         "--retry-failed",
         action="store_true",
-        help="also re-run the starts that failed for good (solver-failed, outside-weather, error); a plain re-run "
-        "re-runs those that timed out or whose worker died",
+        help="also re-run the tasks that failed for good (solver-failed, outside-weather, infeasible, error); a "
+        "plain re-run re-runs those that timed out or whose worker died",
     )
     s.add_argument(
         "-q", "--quiet", action="store_true", help="no progress bar and no report (warnings still go to stderr)"

@@ -299,7 +299,7 @@ class Flow:
             return self._finish_density(st)
         pick = dens.cells_to_refine(mass)
         g = st.grid
-        lo, hi, flat_new, replace, masks = [], [], [], [], []
+        lo, hi, flat_new, replace, blocks = [], [], [], [], []
         coarse = g.nearest_in_subgrid(st.strides).ravel()
         for i in pick:
             kind, ref = int(cells["kind"][i]), int(cells["ref"][i])
@@ -314,18 +314,19 @@ class Flow:
             else:
                 clo, chi = g.cells([ref])
                 mask = self._split_axes(st, ref)
+            if not mask.any():  # chi^2 is nearly constant over the cell: it is resolved
+                continue
             a, z = split_cells(clo, chi, mask)
             lo.append(a), hi.append(z), replace.append((2 if kind == 2 else 1, ref))
-            masks.append(np.repeat(mask[None, :], len(a), axis=0))
+            blocks.append(np.flatnonzero(mask))
         flat_new = np.unique(np.concatenate(flat_new)) if flat_new else np.zeros(0, dtype=np.intp)
         gp = g.points(flat_new)
         lo = np.concatenate(lo) if lo else np.zeros((0, 4))
         hi = np.concatenate(hi) if hi else np.zeros((0, 4))
         child = 0.5 * (lo + hi)
         allp = {k: np.concatenate([gp[k], child[:, d]]) for d, k in enumerate(PARAMS)}
-        split = np.concatenate(masks) if masks else np.zeros((0, 4), dtype=bool)
         st.pending_round = {"median": d["median_lat_deg"], "cells": int(len(pick)), "flat": flat_new, "lo": lo,
-                            "hi": hi, "replace": replace, "split": split}  # fmt: skip
+                            "hi": hi, "replace": replace, "blocks": blocks}  # fmt: skip
         if allp["fl"].size == 0:
             st.pending_round = None
             return self._finish_density(st)
@@ -349,8 +350,6 @@ class Flow:
                     if st.evaluated[f] and np.isfinite(chi2[f]):
                         diffs.append(abs(chi2[f] - chi2[ref]) / 2.0)
             mask[d] = (not diffs) or max(diffs) > SPLIT_CHI2
-        if not mask.any():
-            mask[:] = [n > 1 for n in g.shape]
         return mask
 
     def _on_density(self, b: dict, v: dict[str, np.ndarray]) -> list[Task]:
@@ -367,6 +366,7 @@ class Flow:
                 keep[ref] = False
         ch = st.children
         new_vals = {k: np.asarray(v[k])[nf:] for k in ("chi2", "lat7_deg", "fuel_error_s", "epsilon_km")}
+        pr["split"] = _sibling_masks(new_vals["chi2"], pr["blocks"])
         st.children = Cells(
             params=np.concatenate([ch.params[keep], 0.5 * (pr["lo"] + pr["hi"])]),
             lo=np.concatenate([ch.lo[keep], pr["lo"]]),
@@ -496,6 +496,22 @@ class Flow:
 
     def merged_basins(self) -> list[Basin]:
         return [b for b in self.basins if b.status == MERGED]
+
+
+def _sibling_masks(chi2: np.ndarray, blocks: list[np.ndarray]) -> np.ndarray:
+    """The axes along which each new child is halved next: where chi^2 changes by more than SPLIT_CHI2 over
+    half its width, from it to its sibling along that axis (``blocks``: the split axes of each parent, whose
+    2**k children are consecutive, the first split axis the most significant bit)."""
+    out = np.zeros((chi2.size, len(PARAMS)), dtype=bool)
+    start = 0
+    for axes in blocks:
+        k = len(axes)
+        for c in range(2**k):
+            for j, d in enumerate(axes):
+                sib = start + (c ^ (1 << (k - 1 - j)))
+                out[start + c, d] = abs(chi2[start + c] - chi2[sib]) / 2.0 > SPLIT_CHI2 or not np.isfinite(chi2[sib])
+        start += 2**k
+    return out
 
 
 def _optimum(record: dict) -> dict[str, float] | None:

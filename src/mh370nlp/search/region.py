@@ -19,7 +19,7 @@ import numpy as np
 from .boxgrid import BoxGrid
 
 PREDICTION_MARGIN_KM = 10.0  # the first wave: predicted epsilon within threshold + this
-VERIFY_MARGIN_KM = 1.0  # the screen integrator's epsilon is within 0.11 km of the NLP's on pleter2016's box
+VERIFY_MARGIN_KM = 0.5  # the screen integrator's epsilon is within 0.11 km of the NLP's on pleter2016's box
 
 
 def predicted_epsilon(grid: BoxGrid, strides: dict[str, int], d_screen: np.ndarray) -> np.ndarray:
