@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..core.constants import T7_S
 from ..core.digest import sha256_file
 from ..core.errors import Mh370Error, SolveError
@@ -24,6 +26,8 @@ from .report import FitContext, build_solution
 from .timegrid import TimeGrid
 from .trajectory import Trajectory
 from .transcription import NlpResult, TrajectoryNLP, TranscriptionOptions
+
+FEASIBILITY_SPEEDS = 9  # speeds across the bounds at which fuel short at every corner is looked at again
 
 
 def flight_model(problem: Problem) -> FlightModel:
@@ -190,36 +194,49 @@ class Solver:
             bounds[k] = (st[k], st[k])
         self.nlp.bounds = bounds
 
-    def _check_fuel_reachable(self, st: dict) -> None:
-        """With fuel exhaustion as a hard constraint, fail at once (not after IPOPT's iterations) when no speed,
-        FL and exhaustion time within the bounds can burn the fuel by then: the burn is convex in the speed around
-        its minimum-drag value, so fuel left at every corner of the box means fuel left everywhere in it."""
+    def fuel_fault(self, st: dict) -> str | None:
+        """Why fuel exhaustion as a hard constraint cannot be met from start ``st`` (``None`` if it may be), found
+        before IPOPT is run.  The burn is convex in the speed around its minimum-drag value, so fuel left at
+        every corner of the (speed, FL, exhaustion time) box means fuel left everywhere in it; fuel short at
+        every corner is checked at speeds across the bounds too."""
         import itertools
 
         if self.problem.fuel_constraint != "hard":
-            return
+            return None
         names, nlp = self.model.param_names, self.nlp
-        dims = {k: nlp.bounds[k] for k in ("speed", "fl")}
+        (s_lo, s_hi), fls = nlp.bounds["speed"], sorted(set(nlp.bounds["fl"]))
         t_lo, t_hi = self.setup.time_grid.exhaustion_s
-        left = []
-        for spd, fl, t_ex in itertools.product(dims["speed"], dims["fl"], sorted({t_lo, t_hi})):
-            p = [{**st, "speed": spd, "fl": fl}[k] for k in names]
-            res = nlp.evaluate(p, t_ex)
-            left.append((1000.0 * float(res.x_ex[3]), spd, fl))
-        if all(f > 0.0 for f, _, _ in left):
-            f, spd, fl = min(left)
-            key = self.problem.speed_key
-            lo, hi = dims["speed"]
-            raise SolveError(f"fuel exhaustion by {format_clock(t_hi)} UTC is out of reach within {key} "
-                             f"[{lo:g}, {hi:g}] at FL {dims['fl'][0]:g}-{dims['fl'][1]:g}: at least {f:.0f} kg are "
-                             f"left then (at {key} {spd:g}, FL {fl:g}); widen the speed bounds, change the FL, or "
-                             "use --fuel soft / --fuel off")  # fmt: skip
+
+        def fuel_kg(speeds) -> list[tuple[float, float, float]]:
+            out = []
+            for spd, fl, t_ex in itertools.product(speeds, fls, sorted({t_lo, t_hi})):
+                res = nlp.evaluate([{**st, "speed": spd, "fl": fl}[k] for k in names], t_ex)
+                out.append((1000.0 * float(res.x_ex[3]), spd, fl))
+            return out
+
+        fuel = fuel_kg(sorted({s_lo, s_hi}))
+        if all(f < 0.0 for f, _, _ in fuel):
+            fuel += fuel_kg(np.linspace(s_lo, s_hi, FEASIBILITY_SPEEDS)[1:-1])
+        key, where = self.problem.speed_key, f"within {self.problem.speed_key} [{s_lo:g}, {s_hi:g}] at FL " + "-".join(
+            f"{v:g}" for v in fls)  # fmt: skip
+        if all(f > 0.0 for f, _, _ in fuel):
+            f, spd, fl = min(fuel)
+            return (f"fuel exhaustion by {format_clock(t_hi)} UTC is out of reach {where}: at least {f:.0f} kg are "
+                    f"left then (at {key} {spd:g}, FL {fl:g}); widen the speed bounds, change the FL, or use --fuel "
+                    "soft / --fuel off")  # fmt: skip
+        if all(f < 0.0 for f, _, _ in fuel):
+            f, spd, fl = max(fuel)
+            return (f"the fuel runs out before {format_clock(t_lo)} UTC at every speed {where}: at least {-f:.0f} kg "
+                    f"short (at {key} {spd:g}, FL {fl:g}); change the FL, or use --fuel soft / --fuel off")  # fmt: skip
+        return None
 
     def solve(self, start: dict | str | None = None, *, raise_on_failure: bool = False) -> Solution:
         """Fit from ``start``.  A failed solve returns a Solution with ``success=False`` (or raises)."""
         st = parse_start(start, self.problem)
         self._hold_fixed(st)
-        self._check_fuel_reachable(st)
+        why = self.fuel_fault(st)
+        if why is not None:
+            raise SolveError(why)
         res = self.nlp.solve(st)
         sol = self.solution(res)
         if raise_on_failure and not sol.success:

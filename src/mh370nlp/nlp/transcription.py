@@ -22,7 +22,8 @@ Objective
 
 The descent after the fit (to the sea) fits no observation: :meth:`TrajectoryNLP.glide` integrates it in numbers.
 Public seams for other layers (the grid search, the reports, the covariance): :attr:`time_grid`, :attr:`F`,
-:meth:`simulate`, :meth:`decision_vector`, :attr:`residual_function`, :meth:`residuals_at`, :meth:`glide`.
+:meth:`simulate`, :meth:`forward_expr`, :meth:`decision_vector`, :attr:`residual_function`,
+:meth:`residual_expr`, :meth:`residuals_at`, :meth:`glide`.
 """
 
 from __future__ import annotations
@@ -221,11 +222,11 @@ class TrajectoryNLP:
         dt = (grid.t_b_s - t_ex) / max(k, 1)
         return [t_ex + j * dt for j in range(k)], dt / grid.steps_per_interval
 
-    def _points(self, p, X, x_ex, GD, q, weather):
+    def _points(self, p, X, x_ex, GD, q, weather, residuals: Residuals | None = None):
         """The kinematic point of every observation: a fixed node, or the end of the descent (or of the tail)."""
         grid, model = self.time_grid, self.model
         pts = []
-        for o, k in zip(self.residuals.observations, grid.obs_node, strict=True):
+        for o, k in zip((residuals or self.residuals).observations, grid.obs_node, strict=True):
             if k != AT_END:
                 pts.append(cruise_point(model, o.time_s, [X[i, k] for i in range(model.nx)], p, weather))
             elif grid.descent_intervals:
@@ -233,6 +234,38 @@ class TrajectoryNLP:
             else:
                 pts.append(cruise_point(model, o.time_s, x_ex, p, weather))
         return pts
+
+    def forward_expr(self, p, t_ex, bias):
+        """The decision vector of the forward simulation of symbolic ``(p, t_ex, bias)`` (MX): every node state a
+        function of them, continuous by construction (the covariance differentiates the residuals through it)."""
+        m, grid, n = self.model, self.time_grid, self.time_grid.n_intervals
+        pl = [p[i] for i in range(self.layout.np)]
+        x0 = ca.vertcat(*m.start_state(pl, self.weather))
+        X = ca.horzcat(x0, self._sim(x0, ca.repmat(p, 1, n), ca.DM(grid.nodes_s[:-1]).T,
+                                     ca.DM(grid.step_s).T)) if n else x0  # fmt: skip
+        prev, blocks = X[:, -1], [p, t_ex, ca.vec(X)]
+        t0s, h = self._tail_times(t_ex)
+        for t0 in t0s:
+            prev = self.F(prev, p, t0, h)
+            blocks.append(prev)
+        g0, q = m.glide_start(t_ex, [prev[i] for i in range(m.nx)], pl, self.weather)
+        g, q = ca.vertcat(*g0), ca.vertcat(*q)
+        t0s, h = self._descent_times(t_ex)
+        for t0 in t0s:
+            g = self.FD(g, q, t0, h)
+            blocks.append(g)
+        return ca.vertcat(*blocks, bias)
+
+    def residual_expr(self, w, residuals: Residuals):
+        """The residual vector of ``residuals`` (another kind over the same observations) at a symbolic ``w``
+        whose tail and descent are continuous (:meth:`forward_expr`)."""
+        m, lay = self.model, self.layout
+        p, t_ex, X, XT, GD, bias = lay.split(w)
+        x_ex = XT[:, -1] if lay.n_tail else X[:, -1]
+        pl = [p[i] for i in range(lay.np)]
+        _, q = m.glide_start(t_ex, [x_ex[i] for i in range(m.nx)], pl, self.weather)
+        pts = self._points(pl, X, [x_ex[i] for i in range(m.nx)], GD, list(q), self.weather, residuals)
+        return ca.vertcat(*residuals(pts, bias))
 
     def _path_expr(self, w, weather):
         """(continuity of the tail and the descent, the exhaustion state, the residuals) of a symbolic ``w``."""
