@@ -333,7 +333,7 @@ def test_clamp_warnings_reach_the_report_the_tables_and_stderr(tmp_path, capsys)
     toml.write_text(toml.read_text().replace('out_of_domain = "raise"', 'out_of_domain = "clamp"'))
     assert 'out_of_domain = "clamp"' in toml.read_text()
     out = tmp_path / "clamp"
-    assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "-q"]) == 0
+    assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "-q", "--method", "nlp"]) == 0
     captured = capsys.readouterr()
     warned = [ln for ln in captured.err.splitlines() if ln.startswith("mh370nlp: warning: solution 1")]
     assert len(warned) == 1 and "clamped" in warned[0] and captured.out == ""
@@ -405,7 +405,7 @@ def _main(argv):
 def test_cli_report_and_errors(tiny_run, tmp_path, capsys, monkeypatch):
     toml = tiny_toml(tmp_path)
     out = tmp_path / "cli"
-    assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "--weather", str(WEATHER_NC)]) == 0
+    assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "--weather", str(WEATHER_NC), "--method", "nlp"]) == 0
     text = capsys.readouterr().out
     for needle in ("starts 4, done 4", "best solutions", "flight levels", "end points E", "wrote summary.json"):
         assert needle in text

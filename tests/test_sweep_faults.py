@@ -169,14 +169,14 @@ def test_an_input_that_changes_stops_the_sweep(tmp_path, capsys, monkeypatch):
     fn = functools.partial(sweep_faults.faulty, marker_dir=str(tmp_path), stop_on=(ids[2],))
     monkeypatch.setattr(multistart, "run_sweep", functools.partial(run_sweep, task=fn))
     out = tmp_path / "stop"
-    assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "-q"]) == 2
+    assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "-q", "--method", "nlp"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "an input changed under start" in err[0] and "2 of 4 starts done" in err[0], err
     assert [r["id"] for r in lines(out / "runs.jsonl")] == ids[:2]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] and summary["counts"]["done"] == 2
     monkeypatch.undo()
-    assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "-q"]) == 0  # resumes
+    assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "-q", "--method", "nlp"]) == 0  # resumes
     assert len(lines(out / "runs.jsonl")) == 4
 
 
@@ -224,7 +224,7 @@ def _wait_for(cond, timeout_s: float, what: str) -> None:
 
 
 def _start_faulty_sweep(tmp_path, toml, out, config, jobs=2):
-    args = ["sweep", str(toml), "-o", str(out), "-j", str(jobs), "--weather", str(WEATHER_NC)]
+    args = ["sweep", str(toml), "-o", str(out), "-j", str(jobs), "--weather", str(WEATHER_NC), "--method", "nlp"]
     cfg = json.dumps({"marker_dir": str(tmp_path), **config})
     proc = subprocess.Popen([*FAULTS, cfg, *args], cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"},
                             text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip

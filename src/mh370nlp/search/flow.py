@@ -5,7 +5,8 @@ called with every result, this run's or a stored one, and returns the tasks that
 task's id is a hash of what it computes, so a resumed run derives the same tasks from the same results and
 runs only those not finished.  The order of the stages, per region box:
 
-    screen -> basins -> polish (each basin once) -> FL profile (each FL from its neighbour's optimum)
+    screen -> basins -> polish (each basin once) -> FL profile (each FL from its neighbour's optimum; once more
+           from the problem's start at that FL when IPOPT fails)
            -> region waves (to closure) -> verification (the NLP's integrator) -> density rounds (to convergence)
 
 and the screen of each ``[sweep.screen]`` box leads to basins and polishes only.
@@ -30,6 +31,7 @@ from .driver import Task
 from .profile import walk
 from .screen import FIELDS
 from .starts import start_id
+from .status import SOLVER_FAILED
 
 CHUNK_POINTS = 4096  # trajectories per evaluation task at most
 # the order in which waiting tasks run: the chain of solves first (it is the longest path), then what others wait on
@@ -467,6 +469,10 @@ class Flow:
 
     def _on_profile(self, record: dict, payload: Any) -> list[Task]:
         box, fl = record.get("box"), float(record.get("fl"))
+        if record.get("status") == SOLVER_FAILED and not record.get("fallback"):
+            # IPOPT lost its way from the neighbour's optimum: once more from the best grid point at this FL
+            return [self._solve("profile", box, self._fallback_start(box, fl), direction=record.get("direction"),
+                                fallback=True)]  # fmt: skip
         self.profile_solves[box][fl] = record
         if not record.get("success"):
             self.profile[box][fl] = record  # no document: the solve's record says why
@@ -480,6 +486,30 @@ class Flow:
             start = _optimum(record) or self._last_optimum(box, fl, record.get("direction")) or best.best
             tasks.append(self._solve("profile", box, {**start, "fl": rest[0]}, direction=record.get("direction")))
         return tasks
+
+    def _fallback_start(self, box: str, fl: float) -> dict[str, float]:
+        """A second start at ``fl``: the evaluated grid point of the nearest FL with the lowest epsilon (with a
+        hard fuel constraint: of the consistent ones, the one whose fuel error is smallest), else the problem's
+        start."""
+        st = self.boxes.get(box)
+        start = {**self.problem.default_start(), "fl": fl}
+        if st is None or not np.any(st.evaluated) or "epsilon_km" not in st.values:
+            return start
+        flat = np.flatnonzero(st.evaluated)
+        pts = st.grid.points(flat)
+        near = np.abs(pts["fl"] - fl)
+        keep = near == near.min()
+        flat, eps = flat[keep], st.values["epsilon_km"][flat[keep]]
+        ok = np.isfinite(eps)
+        if not np.any(ok):
+            return start
+        score = np.where(ok, eps, np.inf)
+        if self.problem.fuel_constraint == "hard":
+            consistent = ok & (eps <= self.sw.threshold_km)
+            if np.any(consistent):
+                score = np.where(consistent, np.abs(st.values["fuel_error_s"][flat]), np.inf)
+        best = st.grid.points(flat[[int(np.nanargmin(score))]])
+        return {**{k: float(best[k][0]) for k in PARAMS}, "fl": fl}
 
     def _last_optimum(self, box: str, fl: float, direction: str) -> dict[str, float] | None:
         """The optimum nearest to ``fl`` on the way the walk came (the polish's at its end)."""
