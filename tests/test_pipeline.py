@@ -1,0 +1,189 @@
+"""The default search (issue 12): the pipeline on a small box of pleter2016 against the complete grid of the same
+box, its tables and density, resume; and the covariance of an optimum against finite differences on a twin."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mh370nlp.inputs.problem import load_problem
+from mh370nlp.models import bto
+from mh370nlp.nlp.covariance import covariance, free_parameters, likelihood_residuals, variable_names
+from mh370nlp.nlp.solver import Solver
+from mh370nlp.nlp.trajectory import Trajectory
+from mh370nlp.results.documents import validate
+from mh370nlp.search.gridmethod import run_grid
+from mh370nlp.search.pipeline import run_pipeline
+
+from .conftest import ROOT, write_handshakes
+
+pytestmark = pytest.mark.slow
+
+PLETER = ROOT / "problems" / "pleter2016.toml"
+SMALL = """
+[search.small]
+ttt_min = { lower = 9.0, upper = 13.0, step = 0.5 }
+tk_deg = { lower = 186.0, upper = 190.0, step = 1.0 }
+fl = { lower = 380.0, upper = 400.0, step = 10.0 }
+mach = { lower = 0.82, upper = 0.86, step = 0.01 }
+
+[sweep]
+threshold_km = 40.0
+timeout_s = 300.0
+retries = 1
+region = ["small"]
+screen_steps = { ttt_min = 1.0, tk_deg = 2.0, mach = 0.02, fl = 10.0 }
+bounds = { tk_deg = { lower = 111.0, upper = 471.0 } }
+"""
+
+
+def small_toml(folder):
+    """pleter2016 (hard fuel, weather clamped) with a 9 x 5 x 5 x 3 box and no other search box."""
+    text = PLETER.read_text()
+    head = text.split("[search.refined]")[0]
+    tail = "[solver]" + text.split("[solver]", 1)[1].split("# mh370nlp sweep:")[0]
+    tail = tail.replace('path = "../data/', f'path = "{ROOT}/data/')
+    path = folder / "small.toml"
+    path.write_text(head.replace('"../data/', f'"{ROOT}/data/') + tail + SMALL)
+    return path
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("pipeline")
+    toml = small_toml(folder)
+    pipe = run_pipeline(toml, folder / "pipe", jobs=1, quiet=True)
+    grid = run_grid(toml, folder / "grid", jobs=1)
+    return toml, folder, pipe, grid
+
+
+def _key(p: dict) -> tuple:
+    return tuple(round(float(p[k]), 6) for k in ("ttt_min", "tk_deg", "mach", "fl"))
+
+
+def test_region_holds_the_grids_consistent_points(runs):
+    _, _, pipe, grid = runs
+    s = pipe.summary
+    validate(s)
+    region = s["region"][0]
+    assert region["box"] == "small" and region["closed"]
+    assert region["evaluated"] < region["grid_points"] == 9 * 5 * 5 * 3  # refined around the valley, not all
+    mine = {_key(p["parameters"]) for p in region["points"]}
+    theirs = {_key(p["parameters"]) for p in grid.summary["solutions"]}
+    assert len(theirs) >= 10
+    assert len(mine & theirs) >= 0.95 * len(theirs)
+    # the best epsilon of the pipeline (its optima and its region) is no worse than the grid's
+    best_grid = min(p["epsilon_km"] for p in grid.summary["solutions"])
+    best_pipe = min([p["epsilon_km"] for p in region["points"]] + [c["epsilon_km"] for c in s["solutions"]])
+    assert best_pipe <= best_grid + 1e-6
+    # each point's fuel error, and the fuel-confirmed subset marked (|error| <= 1 % of t_A -> t7)
+    for p in region["points"]:
+        assert p["epsilon_km"] <= 40.0
+        assert p["fuel_confirmed"] == (abs(p["fuel_error_pct"]) <= 1.0)
+    assert region["fuel_confirmed"] == sum(p["fuel_confirmed"] for p in region["points"])
+
+
+def test_flight_level_table_has_every_fl(runs):
+    _, folder, pipe, _ = runs
+    rows = pipe.summary["flight_levels"]["small"]
+    assert [r["fl"] for r in rows] == [380.0, 390.0, 400.0]
+    solved = [r for r in rows if r["nlp_status"] == "ok"]
+    assert solved, rows
+    for r in solved:  # hard fuel: the optimum at each FL burns its fuel exactly at t7
+        assert abs(r["nlp_fuel_error_pct"]) < 0.01
+        assert r["nlp_sigma_along_arc7_km"] > 0.0
+    md = (folder / "pipe" / "flight_levels.md").read_text()
+    assert all(f"{fl:g}" in md for fl in (380, 390, 400))
+    csv = (folder / "pipe" / "consistent.csv").read_text().splitlines()
+    assert len(csv) - 1 >= pipe.summary["region"][0]["consistent"]  # every consistent point (and the optima)
+    assert any(",optimum," in ln or ln.split(",")[1] for ln in csv[1:])
+
+
+def test_density_along_the_7th_arc(runs):
+    _, _, pipe, _ = runs
+    d = pipe.summary["arc7_density"]
+    bins, prob = np.array(d["bins_lat_deg"]), np.array(d["probability"])
+    assert bins.size == prob.size + 1 and np.allclose(np.diff(bins), 0.1)  # the bins' edges
+    assert prob.sum() == pytest.approx(1.0, abs=1e-9) and np.all(prob >= 0)
+    lo50, hi50 = d["interval_50_deg"]
+    lo90, hi90 = d["interval_90_deg"]
+    lo95, hi95 = d["interval_95_deg"]
+    assert lo95 <= lo90 <= lo50 <= d["median_lat_deg"] <= hi50 <= hi90 <= hi95
+    assert d["converged"] and abs(d["rounds"][-1]["shift_deg"]) < 0.05
+    # the median of the histogram is the reported one (within a bin)
+    cdf = np.cumsum(prob)
+    k = int(np.searchsorted(cdf, 0.5))
+    assert bins[k] - 1e-9 <= d["median_lat_deg"] <= bins[k + 1] + 1e-9
+    assert "uniform" in d["prior"] and "chi2" in d["likelihood"]
+    fc = d["fuel_confirmed"]
+    assert 0.0 <= fc["probability_mass"] <= 1.0 and len(fc["bins_lat_deg"]) == len(fc["probability"]) + 1
+
+
+def test_a_rerun_resumes_without_work(runs):
+    toml, folder, pipe, _ = runs
+    again = run_pipeline(toml, folder / "pipe", jobs=1, quiet=True)
+    assert again.ran == 0
+    assert again.summary["region"][0]["consistent"] == pipe.summary["region"][0]["consistent"]
+    assert again.summary["arc7_density"]["median_lat_deg"] == pytest.approx(pipe.summary["arc7_density"]["median_lat_deg"])
+
+
+# ------------------------------------------------------------------------------------------ covariance
+def test_covariance_against_finite_differences_on_a_twin(tmp_path):
+    """Synthesise BTOs from a known trajectory, fit them with the BTO objective, and compare the Gauss-Newton
+    covariance at the optimum (AD through the forward model) with one from central differences of the residuals
+    of independent forward evaluations; the 7th-arc sigma against sampling the parameters from it."""
+    problem = replace(load_problem(PLETER), fuel_constraint="off", objective="bto")
+    truth = [11.0, 187.0, 0.83, 390.0]
+    s0 = Solver(problem, fl_fixed=390.0)
+    res0 = s0.nlp.evaluate(truth)
+    pts = s0.nlp.points_of(truth, res0.nodes_x, res0.tail_x, res0.descent_x, Trajectory(s0.nlp, res0).glide_q)
+    synth = {o.name: {"bto_us": float(bto.bto_us_geodetic(o.time_s, pt.lat_deg, pt.lon_deg, pt.h_m))}
+             for o, pt in zip(s0.setup.observations, pts, strict=True)}  # fmt: skip
+    twin = replace(problem, handshakes_path=str(write_handshakes(tmp_path / "twin.csv", synth)))
+    solver = Solver(twin, fl_fixed=390.0)
+    sol = solver.solve({"ttt_min": 12.0, "tk_deg": 188.0, "speed": 0.84, "fl": 390.0})
+    assert sol.success and sol.epsilon_km < 0.05
+    unc = sol.to_dict()["uncertainty"]
+    assert unc["parameters"] == ["ttt_min", "tk_deg", "mach"] and unc["chi2"] < 1e-3
+    nlp = solver.nlp
+    like = likelihood_residuals(nlp.residuals)
+    q = np.array([sol.parameters["ttt_min"], sol.parameters["tk_unwrapped_deg"], sol.parameters["mach"], 390.0,
+                  nlp.default_t_ex(), nlp.bfo_bias_prior_hz])  # fmt: skip
+    free, _ = free_parameters(nlp, q)
+    assert [variable_names(nlp)[i] for i in free] == ["ttt_min", "tk_deg", "speed"]
+
+    def residuals(v):
+        r = nlp.evaluate(v[:4], v[4])
+        pts = nlp.points_of(v[:4], r.nodes_x, r.tail_x, r.descent_x, Trajectory(nlp, r).glide_q)
+        return np.array([float(x) for x in like(pts, v[5])])
+
+    steps = {0: 1e-3, 1: 1e-3, 2: 1e-5}
+    J = np.zeros((residuals(q).size, len(free)))
+    for j, i in enumerate(free):
+        e = np.zeros_like(q)
+        e[i] = steps[i]
+        J[:, j] = (residuals(q + e) - residuals(q - e)) / (2 * steps[i])
+    C_fd = covariance(J)
+    C = np.array(unc["covariance"])
+    sig_fd = np.sqrt(np.diag(C_fd))
+    assert np.allclose(np.sqrt(np.diag(C)), sig_fd, rtol=0.02), (np.sqrt(np.diag(C)), sig_fd)
+    assert np.allclose(C / np.outer(sig_fd, sig_fd), C_fd / np.outer(sig_fd, sig_fd), atol=0.02)
+    for k, v in zip(unc["parameters"], np.sqrt(np.diag(C)), strict=True):
+        assert unc["sigma"][k] == pytest.approx(v)
+    # the 7th-arc crossing: sample the parameters from C and fly each; the spread of the t7 position
+    rng = np.random.default_rng(7)
+    draws = rng.multivariate_normal(q[free], C, size=40)
+    lat7 = []
+    for d in draws:
+        v = q.copy()
+        v[free] = d
+        lat7.append(float(nlp.evaluate(v[:4], v[4]).x_ex[0]))
+    sampled = float(np.std(lat7, ddof=1))
+    a7 = unc["arc7_crossing"]
+    assert sampled == pytest.approx(a7["sigma_lat_deg"], rel=0.35)  # 40 draws: the sample's sigma is within ~25 %
+    assert a7["sigma_along_km"] > a7["sigma_across_km"]  # the arcs fix the range, not the position along them
+    assert math.isfinite(unc["end_point"]["sigma_along_km"])
