@@ -128,7 +128,9 @@ def test_a_rerun_resumes_without_work(runs):
     again = run_pipeline(toml, folder / "pipe", jobs=1, quiet=True)
     assert again.ran == 0
     assert again.summary["region"][0]["consistent"] == pipe.summary["region"][0]["consistent"]
-    assert again.summary["arc7_density"]["median_lat_deg"] == pytest.approx(pipe.summary["arc7_density"]["median_lat_deg"])
+    assert again.summary["arc7_density"]["median_lat_deg"] == pytest.approx(
+        pipe.summary["arc7_density"]["median_lat_deg"]
+    )
 
 
 # ------------------------------------------------------------------------------------------ covariance

@@ -177,3 +177,25 @@ def test_coastlines_offline():
     allpts = np.vstack(polys)
     assert ((allpts[:, 0] > 95) & (allpts[:, 0] < 106) & (allpts[:, 1] > -6) & (allpts[:, 1] < 5)).any()
     assert ((allpts[:, 0] > 112) & (allpts[:, 0] < 116) & (allpts[:, 1] < -20)).any()
+
+
+def test_sweep_figure_draws_the_density_along_the_7th_arc(sweep_dir):
+    """A pipeline's summary: the bins along the 7th arc on the map, and the curve against latitude."""
+    path = sweep_dir / "summary.json"
+    doc = json.loads(path.read_text())
+    edges = [round(-39.5 + 0.1 * i, 1) for i in range(11)]
+    prob = [0.0, 0.02, 0.05, 0.1, 0.2, 0.26, 0.2, 0.1, 0.05, 0.02]
+    dens = {"bins_lat_deg": edges, "probability": prob, "median_lat_deg": -38.95, "interval_50_deg": [-39.1, -38.8],
+            "interval_90_deg": [-39.3, -38.6], "interval_95_deg": [-39.35, -38.55]}  # fmt: skip
+    doc["arc7_density"] = {**dens, "fuel_confirmed": {**dens, "probability_mass": 0.3}}
+    path.write_text(json.dumps(doc))
+    fig = plot.plot_file(sweep_dir)
+    axes = plot.axes_by_label(fig)
+    (sc,) = plot.artists(axes["map"], "arc7-density")
+    lons, lats = sc.get_offsets()[:, 0], sc.get_offsets()[:, 1]
+    assert len(lats) == 9 and np.all((lats > -39.5) & (lats < -38.5))  # the empty bin is left out
+    assert np.all((lons > 85.0) & (lons < 92.0))  # on the 7th arc near 39 S
+    assert len(plot.artists(axes["map"], "arc7-interval")) == 2
+    (curve,) = plot.artists(axes["arc7-density"], "arc7-density-curve")
+    assert np.allclose(curve.get_ydata(), prob)
+    assert plot.artists(axes["arc7-density"], "arc7-density-fuel")

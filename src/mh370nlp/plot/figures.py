@@ -33,6 +33,7 @@ from ..results.documents import SOLUTION_KIND, SWEEP_KIND, read_result
 from ..results.io import atomic_write_bytes, check_output_path
 from .bfolat import plot_bfo_latitude
 from .common import new_figure, num, require_plot_extra
+from .density import density_axes, draw_density_on_map
 from .maps import bto_arcs, draw_arcs, draw_radar, endpoint_polygon, map_extent, setup_map
 from .residuals import residual_axes
 
@@ -53,7 +54,8 @@ def plot_file(path: str | Path, *, coast: str = "l", title: str | None = None):
             if not isinstance(sols, list):
                 raise TypeError("solutions is not a list")
             t = title or f"{name}: {len(sols)} solution(s), method {doc.get('method', '?')}"
-            return plot_solutions(sols, polygon=endpoint_polygon(geo), coast=coast, title=t)
+            return plot_solutions(sols, polygon=endpoint_polygon(geo), coast=coast, title=t,
+                                  density=doc.get("arc7_density"))  # fmt: skip
         return plot_bfo_latitude(doc, coast=coast, title=title or f"{name}: BFO-only latitude")
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
         what = f"missing key {e}" if isinstance(e, KeyError) else str(e)
@@ -75,13 +77,16 @@ def plot_solutions(
     polygon: np.ndarray | None = None,
     coast: str = "l",
     title: str | None = None,
+    density: dict[str, Any] | None = None,
 ):
     """Map (coastlines, BTO arcs, radar fix, trajectories, handshakes, glide loci, end points coloured by
-    epsilon, the end-point polygon) and the residual plots (d_i per arc, BTO and BFO residuals against time)."""
-    fig = new_figure()
+    epsilon, the end-point polygon, a sweep's probability along the 7th arc) and the residual plots (d_i per arc,
+    BTO and BFO residuals against time; the density against latitude)."""
+    fig = new_figure((13.0, 11.0) if density else (13.0, 9.0))
     import matplotlib as mpl
 
-    gs = fig.add_gridspec(3, 2, width_ratios=(1.35, 1.0))
+    rows = 4 if density else 3
+    gs = fig.add_gridspec(rows, 2, width_ratios=(1.35, 1.0))
     ax_map = fig.add_subplot(gs[:, 0])
     ax_d = fig.add_subplot(gs[0, 1])
     ax_bto = fig.add_subplot(gs[1, 1])
@@ -107,8 +112,12 @@ def plot_solutions(
     default_alt = num(best["parameters"].get("fl")) * 100.0 if best else 35000.0
     if not math.isfinite(default_alt):
         default_alt = 35000.0
-    draw_arcs(ax_map, bto_arcs(alts, default_alt, (extent[2], extent[3])), extent)
+    arcs = bto_arcs(alts, default_alt, (extent[2], extent[3]))
+    draw_arcs(ax_map, arcs, extent)
     draw_radar(ax_map)
+    if density:
+        draw_density_on_map(ax_map, density, arcs, mpl.colormaps["Reds"])
+        density_axes(fig.add_subplot(gs[3, 1]), density)
 
     if polygon is not None:
         from matplotlib.patches import Polygon
