@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "out" / "reproduce"
 FIG = ROOT / "docs" / "figures"
 EXE = [sys.executable, "-m", "mh370nlp"]
+KEPT_SECTIONS = ("pleter2016", "compare")  # sections of docs/reproduction.md other scripts write
 
 
 def run(args: list[str], *, check: bool = True, limit: int | None = 60) -> tuple[str, float]:
@@ -78,24 +79,48 @@ def main() -> None:
                "--objective", "bto+bfo", "-o", str(s_joint.relative_to(ROOT))]  # fmt: skip
     out_joint, dtj = run(a_joint)
     cli.append(block(a_joint, out_joint, dtj))
-    a_inf = ["solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=400,mach=0.87", "--fuel", "hard", "-q"]
+    a_inf = ["solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=430,mach=0.87", "--fuel", "hard", "-q"]
     out_inf, dti = run(a_inf, check=False)
     cli.append("A hard fuel constraint that cannot be met is reported, not written:\n\n" + block(a_inf, out_inf, dti))
 
-    # --- sweep (refined box) and the complete grid
-    sweep_dir = OUT / "sweep_refined"
-    a = ["sweep", "problems/pleter2016.toml", "--box", "refined", "--fuel", "off", "-j", "2", "-q", "-o",
-         str(sweep_dir.relative_to(ROOT))]  # fmt: skip
+    # --- evaluate: the paper's row 21 through the forward model; calibrate against the odd rows
+    ev = OUT / "evaluate_row21.json"
+    a = ["evaluate", "problems/pleter2016.toml", "--params", "ttt=11.9167,tk=188,mach=0.86,fl=390", "--fuel", "off",
+         "-o", str(ev.relative_to(ROOT))]  # fmt: skip
+    out, dt = run(a)
+    cli.append("## `mh370nlp evaluate`\n\nFlies the problem's hypothesis at given parameters (no fit) and writes the "
+               "same solution JSON as `solve` (`solver.status` \"evaluated\"): here the paper's Table 7 row 21 "
+               "(TTT 11:55 = 11.9167 min).\n\n" + block(a, out, dt))  # fmt: skip
+    cal = OUT / "pleter2016_calibrated.toml"
+    a = ["calibrate", "problems/pleter2016.toml", "--against", "data/raw/pleter-2016-jnav/table7_odd_solutions.csv",
+         "--fit", "cd0,k2", "-o", str(cal.relative_to(ROOT))]  # fmt: skip
+    out, dt = run(a, limit=40)
+    cli.append("## `mh370nlp calibrate`\n\nFits `[aircraft]` keys to the fuel errors of a CSV of (TTT, TK, M, FL) "
+               "rows (scipy `least_squares` over one CasADi function of the keys) and writes the problem with the "
+               "calibrated section. The shipped `problems/pleter2016.toml` is this fit against the paper's odd rows "
+               "(re-fitting it changes nothing):\n\n" + block(a, out, dt))  # fmt: skip
+
+    # --- sweep: the default pipeline, the multistart NLP, and the complete grid
+    sweep_dir = OUT / "sweep"
+    a = ["sweep", "problems/pleter2016.toml", "-j", "2", "-o", str(sweep_dir.relative_to(ROOT))]
     out_sw, dt_sw = run(a, limit=80)
-    a_show = [*a[:-2], "-o", str(sweep_dir.relative_to(ROOT))]
-    a_show.remove("-q")
-    out_sw2, _ = run(a_show, limit=80)  # resumes: prints the report without re-solving
     cli.append(
-        "## `mh370nlp sweep`\n\nRuns the NLP from every start of the problem's `[sweep.starts]` boxes "
-        "(`-j N` processes, `--dask ADDRESS`), streams `runs.jsonl`, resumes when re-run, and writes "
-        "`summary.json`, `consistent.csv/.md`, `flight_levels.csv/.md` and `endpoints.geojson`. "
-        "Run a second time, it skips the finished starts and only reports:\n\n" + block(a_show, out_sw2, 0.0)
+        "## `mh370nlp sweep`\n\nThe default search is a pipeline (`-j N` processes, `--dask ADDRESS`): a coarse "
+        "vectorised screen of the `[search]` box and of the `[sweep.screen]` boxes, basins, an NLP polish of each "
+        "basin, the optimum at every FL of the box (each from its neighbour's), the consistent region (every grid "
+        "point with ε ≤ threshold, found by flood fill around the valley), the covariance of each optimum and the "
+        "probability along the 7th arc. It streams `runs.jsonl`/`results.jsonl`, resumes when re-run, and writes "
+        "`summary.json`, `consistent.csv/.md`, `flight_levels.csv/.md`, `density.csv` and "
+        "`endpoints.geojson`:\n\n" + block(a, out_sw, dt_sw)
     )
+    nlp_dir = OUT / "sweep_nlp_refined"
+    a = ["sweep", "problems/pleter2016.toml", "--method", "nlp", "--box", "refined", "--fuel", "off", "-j", "2", "-q",
+         "-o", str(nlp_dir.relative_to(ROOT))]  # fmt: skip
+    run(a, limit=80)
+    a_show = [x for x in a if x != "-q"]
+    out_nlp, _ = run(a_show, limit=60)  # resumes: prints the report without re-solving
+    cli.append("`--method nlp` runs the NLP from every start of `[sweep.starts]` (run a second time, it skips the "
+               "finished starts and only reports):\n\n" + block(a_show, out_nlp, 0.0))  # fmt: skip
     grid_dir = OUT / "grid_refined"
     a = ["sweep", "problems/pleter2016.toml", "--method", "grid", "--fuel", "off", "-j", "2", "-o",
          str(grid_dir.relative_to(ROOT))]  # fmt: skip
@@ -113,7 +138,7 @@ def main() -> None:
     # --- export and plot
     for fmt in ("geojson", "kml", "csv"):
         a = ["export", str(sweep_dir.relative_to(ROOT)), "--format", fmt, "-o",
-             str((OUT / f"sweep_refined.{fmt}").relative_to(ROOT))]  # fmt: skip
+             str((OUT / f"sweep.{fmt}").relative_to(ROOT))]  # fmt: skip
         out, dt = run(a)
         if fmt == "geojson":
             cli.append(
@@ -162,21 +187,26 @@ def main() -> None:
     rep.append(sol_row("fuel hard, FL free (`make solve`)", hard))
     rep.append(sol_row("fuel off, FL 390 (the paper's validation)", f390))
     rep.append(sol_row("BTO+BFO, fuel off, FL 390", joint))
-    rep.append("\nWith the §7 fuel model a hard constraint at FL ≥ 340 needs M > 0.90 and is reported infeasible "
-               "(see `docs/nlp.md`); the fuel-exact fit goes to a lower level.\n")  # fmt: skip
+    rep.append("\nWith the calibrated aircraft a hard fuel constraint is met at FL 380-410 from the default start; "
+               "at FL 420 and above fuel is left at t7 even at M0.90 (reported before IPOPT runs).\n")  # fmt: skip
     rep.append("![fuel-exact fit](figures/solution.png)\n")
     c = summ["counts"]
-    rep.append(f"## Sweep of the refined box ({c.get('starts')} starts, fuel off)\n")
-    rep.append(f"{c.get('done', c.get('starts'))} runs, {len(summ['clusters'])} distinct optima, "
-               f"{c.get('consistent')} consistent (ε ≤ {summ['threshold_km']:g} km); wall time {dt_sw:.0f} s with 2 "
-               "workers.\n")  # fmt: skip
-    rep.append((sweep_dir / "consistent.md").read_text())
-    rep.append("\nFlight levels:\n")
+    reg = summ["region"][0]
+    dens = summ["arc7_density"]
+    rep.append("## The default sweep of `problems/pleter2016.toml` (the pipeline, fuel hard)\n")
+    rep.append(f"{c.get('evaluated')} trajectories evaluated and {c.get('solves')} NLP solves; the consistent region "
+               f"of the refined box holds {reg['consistent']} grid points (ε ≤ {summ['threshold_km']:g} km), "
+               f"{reg['fuel_confirmed']} of them fuel-confirmed, found by evaluating {reg['evaluated']} of its "
+               f"{reg['grid_points']} points; wall time {dt_sw:.0f} s with 2 workers.\n")  # fmt: skip
+    rep.append("Flight levels (region: ε alone, as the paper's search; nlp: the optimum at that FL with the "
+               "problem's hard fuel constraint):\n")  # fmt: skip
     rep.append((sweep_dir / "flight_levels.md").read_text())
-    spread = summ.get("endpoint_spread") or {}
-    if spread:
-        rep.append(f"\nEnd points E along the 7th arc: latitude {spread['lat_min_deg']:.3f} to "
-                   f"{spread['lat_max_deg']:.3f}° (polygon in `endpoints.geojson`).\n")  # fmt: skip
+    rep.append(f"\nProbability along the 7th arc (uniform prior over the box, likelihood exp(-χ²/2) of the BTO "
+               f"residuals over σ): median {dens['median_lat_deg']:.2f}°, 50 % "
+               f"[{dens['interval_50_deg'][0]:.2f}, {dens['interval_50_deg'][1]:.2f}]°, 95 % "
+               f"[{dens['interval_95_deg'][0]:.2f}, {dens['interval_95_deg'][1]:.2f}]°; "
+               f"{100 * dens['fuel_confirmed']['probability_mass']:.0f} % of it is fuel-confirmed. It covers this "
+               "problem's hypothesis only; `mh370nlp compare` weighs the others.\n")  # fmt: skip
     rep.append("![sweep](figures/sweep.png)\n")
     gc = gsum["counts"]
     rep.append(f"## Complete grid of the refined box ({gc.get('starts')} points)\n")
@@ -192,6 +222,11 @@ def main() -> None:
         rep.append(f"| {r['lat0_deg']:g} | {a11['lat_deg']:.2f} | {a11['lon_deg']:.2f} | {a11['v_lat_kt']:.0f} | "
                    f"{a19['lat_deg']:.2f} |")  # fmt: skip
     rep.append("\n![BFO-only latitude](figures/bfo_latitude.png)\n")
+    old = (ROOT / "docs" / "reproduction.md").read_text() if (ROOT / "docs" / "reproduction.md").exists() else ""
+    for name in KEPT_SECTIONS:  # written by their own scripts (scripts/pleter2016.py, mh370nlp compare)
+        b, e = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+        if b in old and e in old:
+            rep.append(old[old.index(b) : old.index(e) + len(e)] + "\n")
     (ROOT / "docs" / "reproduction.md").write_text("\n".join(rep) + "\n")
     header = ("# Command-line reference\n\nEvery example below was run by `make reproduce` "
               "(`scripts/reproduce.py`); the output is real, long output is cut in the middle. User errors print one "
