@@ -125,16 +125,31 @@ def great_circle_track_rate(lat_deg, h_m, gs_m_s, track_deg):
     return gs_m_s * ops.sin(track_deg * DEG) * ops.tan(lat_deg * DEG) / (prime_vertical_radius_m(lat_deg) + h_m) / DEG
 
 
-def geodesic_bearing_deg(lat1_deg, lon1_deg, lat2_deg, lon2_deg):
-    """Initial azimuth (deg) of the geodesic from point 1 to point 2, on the auxiliary sphere of reduced latitudes
-    (both backends): the bearing an LNAV direct-to steers, to about 0.01 deg of the ellipsoidal geodesic's over
-    oceanic distances (the longitude on the auxiliary sphere differs from the ellipsoid's to first order in f)."""
-    b1 = ops.arctan((1.0 - WGS84_F) * ops.tan(lat1_deg * DEG))
-    b2 = ops.arctan((1.0 - WGS84_F) * ops.tan(lat2_deg * DEG))
-    dl = (lon2_deg - lon1_deg) * DEG
-    y = ops.sin(dl) * ops.cos(b2)
-    x = ops.cos(b1) * ops.sin(b2) - ops.sin(b1) * ops.cos(b2) * ops.cos(dl)
-    return ops.arctan2(y, x) / DEG
+def geodesic_bearing_deg(lat1_deg, lon1_deg, lat2_deg, lon2_deg, iterations: int = 3):
+    """Initial azimuth (deg) of the WGS-84 geodesic from point 1 to point 2 (both backends): the bearing an LNAV
+    direct-to steers.  Vincenty's inverse (1975), its longitude on the auxiliary sphere iterated a fixed number of
+    times so that the graph is the same for every point: each iteration gains about a factor f, and three give the
+    ellipsoid's azimuth to 1e-8 deg over 10-8000 km (the auxiliary sphere alone, ``iterations=0``, is up to 0.1 deg
+    off; 0.05 deg on the route, which bends a direct-to 2 km off the geodesic over 5000 km).  Not for
+    near-antipodal points."""
+    f = WGS84_F
+    u1 = ops.arctan((1.0 - f) * ops.tan(lat1_deg * DEG))
+    u2 = ops.arctan((1.0 - f) * ops.tan(lat2_deg * DEG))
+    su1, cu1, su2, cu2 = ops.sin(u1), ops.cos(u1), ops.sin(u2), ops.cos(u2)
+    big_l = (lon2_deg - lon1_deg) * DEG
+    lam = big_l
+    for _ in range(iterations):
+        sl, cl = ops.sin(lam), ops.cos(lam)
+        sin_s = ops.sqrt((cu2 * sl) ** 2 + (cu1 * su2 - su1 * cu2 * cl) ** 2)
+        cos_s = su1 * su2 + cu1 * cu2 * cl
+        sigma = ops.arctan2(sin_s, cos_s)
+        sin_a = cu1 * cu2 * sl / ops.fmax(sin_s, 1e-15)
+        cos2_a = 1.0 - sin_a * sin_a
+        cos_2sm = cos_s - 2.0 * su1 * su2 / ops.fmax(cos2_a, 1e-15)  # 0 on the equator's geodesic
+        c = f / 16.0 * cos2_a * (4.0 + f * (4.0 - 3.0 * cos2_a))
+        lam = big_l + (1.0 - c) * f * sin_a * (sigma + c * sin_s * (cos_2sm + c * cos_s * (2.0 * cos_2sm**2 - 1.0)))
+    sl, cl = ops.sin(lam), ops.cos(lam)
+    return ops.arctan2(cu2 * sl, cu1 * su2 - su1 * cu2 * cl) / DEG
 
 
 def wrap180(angle_deg):

@@ -112,7 +112,10 @@ def format_summary(sol: Solution) -> str:
     lines.append(
         f"BTO RMS {sol.bto_rms_us:.1f} us over the fitted arcs; BFO RMS {sol.bfo_rms_hz:.1f} Hz; BFO bias {bias}"
     )
-    speed = f"Mach {p['mach']:.4f}" if "mach" in p else f"TAS {p['tas_kt']:.1f} kt"
+    if "mach" in p:
+        speed = f"Mach {p['mach']:.4f}"
+    else:  # a TAS or a CAS hypothesis
+        speed = f"CAS {p['cas_kt']:.1f} kt" if "cas_kt" in p else f"TAS {p['tas_kt']:.1f} kt"
     lines.append(
         f"TTT {p['ttt_min']:.3f} min   TK {p['tk_deg']:.3f} deg ({p['turn_direction']} turn of "
         f"{p['turn_angle_deg']:.1f} deg)   {speed}   FL {p['fl']:.1f}{'' if p['fl_free'] else ' (fixed)'}"
