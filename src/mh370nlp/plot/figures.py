@@ -64,7 +64,8 @@ def plot_file(path: str | Path, *, coast: str = "l", title: str | None = None):
 
 def _solution_title(doc: dict[str, Any], name: str) -> str:
     p = doc.get("parameters", {})
-    speed = f"M{p['mach']:.3f}" if "mach" in p else f"{p.get('tas_kt', float('nan')):.0f} kt"
+    speed = (f"M{p['mach']:.3f}" if "mach" in p else f"CAS {p['cas_kt']:.0f} kt" if "cas_kt" in p
+             else f"TAS {p.get('tas_kt', float('nan')):.0f} kt")  # fmt: skip
     return (
         f"{name}: ttt {p.get('ttt_min', float('nan')):.1f} min, tk {p.get('tk_deg', float('nan')):.1f}°, "
         f"{speed}, FL{p.get('fl', float('nan')):.0f}, ε {doc.get('epsilon_km', float('nan')):.1f} km"
