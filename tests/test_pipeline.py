@@ -3,7 +3,6 @@ box, its tables and density, resume; and the covariance of an optimum against fi
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import replace
 

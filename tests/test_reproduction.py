@@ -88,6 +88,60 @@ def test_glide_ends_at_the_sea(descent):
         assert all(g["glide_duration_s"] == pytest.approx(540.0) for g in sol.glide_locus)
 
 
+def _weather(tmp_path, *, deeper: bool = False, south_deg: float | None = None):
+    """The shipped grid, with its 350 hPa level copied to 500-1025 hPa (a grid deep enough for the descent), or
+    cut at ``south_deg``."""
+    import xarray as xr
+
+    from .conftest import WEATHER_NC
+
+    with xr.open_dataset(WEATHER_NC) as ds:
+        ds = ds.load()
+    if deeper:
+        low = ds.sel(isobaricInhPa=[350.0])
+        extra = [low.assign_coords(isobaricInhPa=[p]) for p in (1025.0, 1000.0, 700.0, 500.0)]
+        ds = xr.concat([*extra, ds], dim="isobaricInhPa")
+    if south_deg is not None:
+        ds = ds.sel(latitude=slice(15.0, south_deg))
+    path = tmp_path / f"weather_{deeper}_{south_deg}.nc"
+    ds.to_netcdf(path)
+    return path
+
+
+def test_descent_below_the_grid_holds_its_deepest_level_and_says_so(tmp_path):
+    """The shipped grid ends at 350 hPa (about FL266): the descent below it holds that level, in a warning; a
+    grid with deeper levels flies it through them, without one."""
+    from dataclasses import replace
+
+    problem = replace(load_problem(PLETER), fuel_constraint="off", weather_out_of_domain="raise")
+    params = [12.0, 188.0, 0.84, 390.0]
+    shipped = Solver(problem, fl_fixed=390.0).evaluate(params)
+    (note,) = [w for w in shipped.warnings if "deepest level" in w]
+    assert "350 hPa" in note and "held at that level" in note
+    deep = Solver(problem, _weather(tmp_path, deeper=True), fl_fixed=390.0).evaluate(params)
+    assert deep.success and not [w for w in deep.warnings if "deepest level" in w]
+    # the winds of the lower levels are the 350 hPa ones copied down: the same end point
+    assert deep.end_point["lat_deg"] == pytest.approx(shipped.end_point["lat_deg"], abs=1e-6)
+
+
+def test_descent_obeys_the_weather_policy(tmp_path):
+    """A grid that ends between the 7th arc and E: the descent leaves it.  With "raise" the solution fails with
+    the reason; with "clamp" it is a warning."""
+    from dataclasses import replace
+
+    base = replace(load_problem(PLETER), fuel_constraint="off")
+    params = [12.0, 188.0, 0.84, 390.0]
+    lat7 = Solver(base, fl_fixed=390.0).evaluate(params)
+    a7 = next(h for h in lat7.handshakes if h.name == "arc7")
+    south = float(np.floor(a7.lat_deg))  # the arc-7 crossing is inside, E (about 0.7 deg south) is not
+    assert lat7.end_point["lat_deg"] < south
+    w = _weather(tmp_path, south_deg=south)
+    raised = Solver(replace(base, weather_out_of_domain="raise"), w, fl_fixed=390.0).evaluate(params)
+    assert not raised.success and "leaves the weather grid" in raised.solver["status"]
+    clamped = Solver(replace(base, weather_out_of_domain="clamp"), w, fl_fixed=390.0).evaluate(params)
+    assert clamped.success and any("clamped" in x for x in clamped.warnings)
+
+
 # --------------------------------------------------------------------------------------- calibrate
 def _rows_csv(path, rows, errors):
     with path.open("w", newline="") as fh:

@@ -17,10 +17,16 @@ import numpy as np
 
 from ..core.constants import FT_M, KT_M_S
 from ..core.errors import WeatherDomainError
-from ..core.timebase import format_utc
+from ..core.timebase import format_clock, format_utc
 from ..core.version import __version__
 from ..models import bfo, bto, geodesy
-from ..models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl, isa_temperature_k, speed_of_sound_m_s
+from ..models.atmosphere import (
+    fl_to_m,
+    isa_pressure_hpa_from_fl,
+    isa_temperature_k,
+    pressure_altitude_m,
+    speed_of_sound_m_s,
+)
 from ..results.io import json_safe
 from ..results.solution import HandshakeFit, Solution
 from .covariance import uncertainty_section
@@ -311,16 +317,31 @@ def weather_section(ctx: FitContext) -> dict:
 # ---------------------------------------------------------------------------------- assembly
 def check_domain(ctx: FitContext, traj: Trajectory) -> tuple[list[str], str | None]:
     """(clamp warnings, failure) of the solved path against the weather grid (the graph clamps; the problem's
-    policy decides here)."""
+    policy decides here).  The descent to the sea obeys the same policy in time, latitude and longitude; below
+    the grid's deepest level it holds that level's winds (the graph's clamp), and says so in a warning."""
     t, x = traj.powered_t_s, traj.powered_x
     p_hpa = float(isa_pressure_hpa_from_fl(traj.named_params["fl"]))
+    w = ctx.weather
+    gt, gx = traj.glide_t_s, traj.glide_x
+    g_hpa = np.asarray(isa_pressure_hpa_from_fl(np.maximum(gx[2], 0.0) / (100.0 * FT_M)), dtype=float)
+    p_lo, p_hi = (float(v) for v in w.pressures_hpa[[0, -1]])
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            ctx.weather.check_domain(t, np.full_like(t, p_hpa), x[0], x[1])
+            w.check_domain(t, np.full_like(t, p_hpa), x[0], x[1])
+            # the descent: pressure held within the levels (the rule below), the other axes by the policy
+            w.check_domain(gt, np.clip(g_hpa, p_lo, p_hi), gx[0], gx[1])
     except WeatherDomainError as exc:
         return [], f"{OUTSIDE_WEATHER} ({exc})"
-    return [str(c.message) for c in caught], None
+    out = [str(c.message) for c in caught]
+    below = g_hpa > p_hi * (1 + 1e-9)
+    if np.any(below):
+        k = int(np.argmax(below))
+        out.append(f"weather {w.path.name}: the descent is below the grid's deepest level ({p_hi:g} hPa, about "
+                   f"{float(pressure_altitude_m(100.0 * p_hi)) / FT_M:.0f} ft) from {format_clock(float(gt[k]))} UTC "
+                   f"({gx[2, k] / FT_M:.0f} ft) to the sea: winds and temperature held at that level (give a "
+                   "weather grid with deeper levels to fly it through them)")  # fmt: skip
+    return out, None
 
 
 def build_solution(ctx: FitContext, traj: Trajectory) -> Solution:
