@@ -35,8 +35,15 @@ threshold_km = 40.0
 timeout_s = 300.0
 retries = 1
 region = ["small"]
+basin_km = 200.0
 screen_steps = { ttt_min = 1.0, tk_deg = 2.0, mach = 0.02, fl = 10.0 }
 bounds = { tk_deg = { lower = 111.0, upper = 471.0 } }
+
+[sweep.screen.north]            # right turns to the north: out of the shipped weather grid (15 N to 40 S)
+ttt_min = { lower = 0.0, upper = 30.0, step = 5.0 }
+tk_deg = { lower = 300.0, upper = 360.0, step = 15.0 }
+mach = { lower = 0.79, upper = 0.89, step = 0.05 }
+fl = { lower = 430.0, upper = 430.0, step = 10.0 }
 """
 
 
@@ -120,6 +127,19 @@ def test_density_along_the_7th_arc(runs):
     assert "uniform" in d["prior"] and "chi2" in d["likelihood"]
     fc = d["fuel_confirmed"]
     assert 0.0 <= fc["probability_mass"] <= 1.0 and len(fc["bins_lat_deg"]) == len(fc["probability"]) + 1
+
+
+def test_the_northern_family_is_outside_the_weather_before_any_nlp(runs):
+    _, _, pipe, _ = runs
+    s = pipe.summary
+    north = [b for b in s["basins"] if b["box"] == "north"]
+    assert north and all(b["status"] == "outside-weather" and b["left_grid"] == b["screen_points"] for b in north)
+    assert all("no NLP spent" in b["note"] for b in north)
+    ids = {b["id"] for b in north}
+    assert not [r for r in pipe.records if r.get("basin") in ids and r.get("stage") in ("polish", "document")]
+    msg = s["outside_weather"]["message"]
+    assert "could not be evaluated with this weather" in msg and "--weather" in msg
+    assert s["outside_weather"]["boxes"] == ["north"]
 
 
 def test_a_rerun_resumes_without_work(runs):

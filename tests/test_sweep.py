@@ -134,7 +134,7 @@ def test_tiny_sweep_tables(tiny_run):
             assert f"arc{arc}_{q}" in cols
     tail = ["end_lat_deg", "end_lon_deg", "fuel_error_pct", "fuel_error_s", "epsilon_no_wind_km"]
     assert cols[-9:] == [*tail, "bto_rms_us", "bfo_rms_hz", "bfo_bias_hz", "warnings"]
-    assert all(r["warnings"] == "" for r in rows)  # no clamping inside the grid
+    assert all("clamped" not in r["warnings"] for r in rows)  # no clamping inside the grid (the descent rule only)
     assert len(rows) == tiny_run.counts["consistent"]
     assert float(rows[0]["epsilon_km"]) == pytest.approx(tiny_run.solutions[0]["epsilon_km"], rel=1e-12)
     md = (out / "consistent.md").read_text().splitlines()

@@ -33,6 +33,7 @@ from .covariance import uncertainty_section
 from .trajectory import Trajectory
 
 OUTSIDE_WEATHER = "trajectory leaves the weather grid"
+BELOW_GRID = "the descent is below the grid's deepest level"  # the stated rule of the descent, in its warnings
 
 
 @dataclass(frozen=True)
@@ -337,7 +338,7 @@ def check_domain(ctx: FitContext, traj: Trajectory) -> tuple[list[str], str | No
     below = g_hpa > p_hi * (1 + 1e-9)
     if np.any(below):
         k = int(np.argmax(below))
-        out.append(f"weather {w.path.name}: the descent is below the grid's deepest level ({p_hi:g} hPa, about "
+        out.append(f"weather {w.path.name}: {BELOW_GRID} ({p_hi:g} hPa, about "
                    f"{float(pressure_altitude_m(100.0 * p_hi)) / FT_M:.0f} ft) from {format_clock(float(gt[k]))} UTC "
                    f"({gx[2, k] / FT_M:.0f} ft) to the sea: winds and temperature held at that level (give a "
                    "weather grid with deeper levels to fly it through them)")  # fmt: skip

@@ -22,6 +22,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..nlp.report import BELOW_GRID
 from ..results.io import atomic_write_text
 
 ARC7_BTO_US = 18400.0  # the 7th arc's BTO (00:19:29), as in the handshake table
@@ -97,14 +98,22 @@ def warning_text(sol: dict[str, Any]) -> str | None:
 
 
 def warning_lines(solutions: Sequence[dict[str, Any]]) -> list[str]:
-    """One line per solution that carries warnings: its rank (by epsilon), epsilon, FL and the warnings."""
+    """One line per solution that carries warnings: its rank (by epsilon), epsilon, FL and the warnings; the
+    descent's stated rule below the weather grid (:data:`~mh370nlp.nlp.report.BELOW_GRID`), which most
+    solutions share, once for all."""
     ranked = sorted(solutions, key=lambda s: (s.get("epsilon_km") is None, s.get("epsilon_km") or 0.0))
-    out = []
+    out, below = [], []
     for rank, s in enumerate(ranked, start=1):
-        text = warning_text(s)
+        ws = [str(w) for w in s.get("warnings") or []]
+        below += [w for w in ws if BELOW_GRID in w]
+        text = "; ".join(w for w in ws if BELOW_GRID not in w)
         if text:
             eps, fl = s.get("epsilon_km"), s["parameters"].get("fl")
             out.append(f"solution {rank} (epsilon {format_cell('epsilon_km', eps)} km, FL {fl:g}): {text}")
+    if below:
+        rule = below[0].split(" from ")[0]
+        out.append(f"{len(below)} of {len(ranked)} solutions: {rule} before the sea: winds and temperature held "
+                   "at that level (see each solution's warnings)")  # fmt: skip
     return out
 
 
