@@ -45,6 +45,10 @@ from .store import FolderLock, Streams
 from .summary import SweepResult
 from .worker import remember_weather
 
+# The pipeline's NLP starts near an optimum (a basin's best point, a neighbour's optimum); the solves that
+# converge take 7-40 iterations.  One that has not converged by this many is given up (and the FL profile runs
+# it once more from the best grid point at its FL) instead of running [solver] max_iter (200).
+PIPELINE_MAX_ITER = 60
 RUNS_FILE = "runs.jsonl"
 RESULTS_FILE = "results.jsonl"
 RECORD_DEFAULTS = {"epsilon_km": None, "wall_time_s": None, "worker": None, "error": None}
@@ -121,6 +125,8 @@ def run_pipeline(
     if threshold_km is not None:
         problem = replace(problem, sweep=replace(sw, threshold_km=float(threshold_km)))
         sw = problem.sweep
+    if int(problem.solver["max_iter"]) > PIPELINE_MAX_ITER:
+        problem = replace(problem, solver={**problem.solver, "max_iter": PIPELINE_MAX_ITER})
     region = tuple(boxes) if boxes else sw.region
     grids = box_grids(problem, region)
     grid_w, inputs = open_inputs(problem, weather)
