@@ -17,6 +17,7 @@ from ..core.version import __version__
 from .arcs import add_arcs_parser
 from .bfolat import add_bfolat_parser
 from .calibrate import add_calibrate_parser
+from .compare import add_compare_parser
 from .evaluate import add_evaluate_parser
 from .export import add_export_parser
 from .options import OneLineParser
@@ -37,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"mh370nlp {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     commands = (add_arcs_parser, add_solve_parser, add_evaluate_parser, add_calibrate_parser, add_sweep_parser,
-                add_bfolat_parser, add_export_parser, add_plot_parser)  # fmt: skip
+                add_compare_parser, add_bfolat_parser, add_export_parser, add_plot_parser)  # fmt: skip
     for add in commands:
         add(sub)
     return p

@@ -9,6 +9,7 @@ kind                       what                             schema
 ``mh370nlp.solution``      one fitted trajectory            ``solution.schema.json``
 ``mh370nlp.sweep``         a sweep's ``summary.json``       ``summary.schema.json``
 ``mh370nlp.bfo_latitude``  BFO-only latitude runs           ``bfo_latitude.schema.json``
+``mh370nlp.comparison``    ``mh370nlp compare``'s table     ``comparison.schema.json``
 =========================  ===============================  ==================================
 
 :func:`write_document` validates, then writes atomically (:mod:`mh370nlp.results.io`); :func:`read_document`
@@ -31,11 +32,14 @@ from .io import atomic_write_text, json_safe
 SOLUTION_KIND = "mh370nlp.solution"
 SWEEP_KIND = "mh370nlp.sweep"
 BFOLAT_KIND = "mh370nlp.bfo_latitude"
+COMPARISON_KIND = "mh370nlp.comparison"
 SCHEMA_FILES = {
     SOLUTION_KIND: "solution.schema.json",
     SWEEP_KIND: "summary.schema.json",
     BFOLAT_KIND: "bfo_latitude.schema.json",
+    COMPARISON_KIND: "comparison.schema.json",
 }
+RESULT_KINDS = (SOLUTION_KIND, SWEEP_KIND, BFOLAT_KIND)  # what read_result (plot, export) takes
 SUMMARY_FILE = "summary.json"
 ENDPOINTS_FILE = "endpoints.geojson"
 
@@ -170,7 +174,7 @@ def read_result(path: str | Path) -> ResultInput:
             raise DocumentError(folder, f"a folder without {SUMMARY_FILE} (not a sweep folder)")
     elif not path.exists():
         raise DocumentError(path, "no such file or folder")
-    doc = read_document(path)
+    doc = read_document(path, RESULT_KINDS)
     endpoints = None
     if doc["kind"] == SWEEP_KIND:
         gpath = (folder or path.parent) / ENDPOINTS_FILE

@@ -1,0 +1,54 @@
+"""The map of a comparison (``mh370nlp compare``): every mode's best trajectory, its 7th-arc crossing and its
+end point, one colour per mode, labelled with its BIC."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .common import new_figure, num
+from .maps import bto_arcs, draw_arcs, draw_radar, map_extent, setup_map
+
+
+def plot_comparison(doc: dict[str, Any], *, coast: str = "l", title: str | None = None):
+    """The map of a ``mh370nlp.comparison`` document: coastlines, BTO arcs, the radar fix, and per mode with a
+    solution its trajectory (gid ``trajectory``), its 7th-arc crossing (``arc7-crossing``) and its end point
+    (``end-points``); the legend names each mode with its rank, BIC and epsilon."""
+    import matplotlib as mpl
+
+    fig = new_figure((10.0, 9.0))
+    ax = fig.add_subplot()
+    modes = [m for m in doc["modes"] if m.get("solution")]
+    pts = [(num(p["lon_deg"]), num(p["lat_deg"])) for m in modes for p in m["solution"]["trajectory"]]
+    pts += [(num(m["end_lon_deg"]), num(m["end_lat_deg"])) for m in modes]
+    extent = map_extent(pts)
+    setup_map(ax, extent, coast)
+    best = modes[0]["solution"] if modes else None
+    alts = {h["name"]: h.get("alt_ft") for h in best["handshakes"]} if best else {}
+    default_alt = num(best["parameters"].get("fl")) * 100.0 if best else 35000.0
+    draw_arcs(ax, bto_arcs(alts, default_alt if math.isfinite(default_alt) else 35000.0, (extent[2], extent[3])),
+              extent)  # fmt: skip
+    draw_radar(ax)
+    colours = mpl.colormaps["tab10"]
+    for k, m in enumerate(modes):
+        col = colours(k % 10)
+        tr = m["solution"]["trajectory"]
+        bic = "no BIC" if m.get("bic") is None else f"BIC {m['bic']:.1f}"
+        label = f"{m['rank'] or '–'}. {m['name']}: {bic}, ε {num(m['epsilon_km']):.1f} km"
+        (ln,) = ax.plot([num(p["lon_deg"]) for p in tr], [num(p["lat_deg"]) for p in tr], color=col,
+                        lw=2.0 if k == 0 else 1.2, zorder=4 if k == 0 else 3, label=label)  # fmt: skip
+        ln.set_gid("trajectory")
+        if m.get("arc7_lon_deg") is not None:
+            (x7,) = ax.plot(num(m["arc7_lon_deg"]), num(m["arc7_lat_deg"]), marker="o", ms=5, color=col, ls="none",
+                            mec="k", mew=0.5, zorder=5, label="_arc7")  # fmt: skip
+            x7.set_gid("arc7-crossing")
+        (e,) = ax.plot(num(m["end_lon_deg"]), num(m["end_lat_deg"]), marker="D", ms=5, color=col, ls="none",
+                       mec="k", mew=0.5, zorder=5, label="_end")  # fmt: skip
+        e.set_gid("end-points")
+    ax.legend(loc="lower left", fontsize=7, title="rank. mode (● 7th arc, ◆ end point E)", title_fontsize=7)
+    missing = [m["name"] for m in doc["modes"] if not m.get("solution")]
+    t = title or f"{len(modes)} flight hypotheses, joint BTO+BFO fit, ranked by BIC"
+    if missing:
+        t += f"\nno solution: {', '.join(missing)}"
+    ax.set_title(t, fontsize=9)
+    return fig
