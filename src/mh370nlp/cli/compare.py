@@ -9,7 +9,11 @@ import sys
 
 from ..core.errors import Mh370Error, SolveError
 from ..plot import plot_comparison, require_plot_extra, save
+from ..results.io import remove_stale_output
 from .options import integer
+
+# the terminal's table leaves out what the name of a mode already says (comparison.md has every column)
+TERMINAL_OMITS = ("navigation", "speed", "fuel_exhaustion", "end_lat_deg", "end_lon_deg", "fuel_exhaustion_utc")
 
 
 def _resume_command(args) -> str:
@@ -36,19 +40,21 @@ def _interrupted(exc, args) -> int:
 
 
 def _write_map(comparison, quiet: bool):
-    """The map, or one line saying why there is none (the plot extra missing, no mode with a solution)."""
+    """The map, or one line saying why there is none (the plot extra missing, no mode with a solution); a map an
+    earlier run left is removed then: it is not this comparison's."""
     from ..search.compare import MAP_FILE
 
+    path = comparison.out_dir / MAP_FILE
     try:
         require_plot_extra()
+        why = None if any(m.get("solution") for m in comparison.modes) else "no mode has a solution"
     except Mh370Error as exc:
-        print(f"mh370nlp: note: no {MAP_FILE}: {exc}", file=sys.stderr)
-        return None
-    if not any(m.get("solution") for m in comparison.modes):
-        if not quiet:
-            print(f"mh370nlp: note: no {MAP_FILE}: no mode has a solution", file=sys.stderr)
-        return None
-    return save(plot_comparison(comparison.doc), comparison.out_dir / MAP_FILE)
+        why = str(exc)
+    if why is None:
+        return save(plot_comparison(comparison.doc), path)
+    removed = "; removed the earlier one" if remove_stale_output(path) else ""
+    print(f"mh370nlp: note: no {MAP_FILE}: {why}{removed}", file=sys.stderr)
+    return None
 
 
 def _report(comparison, paths, quiet: bool) -> None:
@@ -60,7 +66,7 @@ def _report(comparison, paths, quiet: bool) -> None:
             print(f"mh370nlp: warning: {m['name']}: {w}", file=sys.stderr)
     if quiet:
         return
-    cols = [c for c in TABLE if c not in ("speed", "fuel_exhaustion_utc")]
+    cols = [c for c in TABLE if c not in TERMINAL_OMITS]
     print(to_text(cols, table_rows(comparison.doc)))
     for m in comparison.modes:
         if m["reason"]:

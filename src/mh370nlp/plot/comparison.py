@@ -45,7 +45,10 @@ def plot_comparison(doc: dict[str, Any], *, coast: str = "l", title: str | None 
         (e,) = ax.plot(num(m["end_lon_deg"]), num(m["end_lat_deg"]), marker="D", ms=5, color=col, ls="none",
                        mec="k", mew=0.5, zorder=5, label="_end")  # fmt: skip
         e.set_gid("end-points")
-    ax.legend(loc="lower left", fontsize=7, title="rank. mode (● 7th arc, ◆ end point E)", title_fontsize=7)
+    # below the map: inside it, the legend would hide the southern ends, where the modes differ
+    fig.legend(handles=[h for h in ax.get_lines() if h.get_gid() == "trajectory"], loc="outside lower center",
+               ncols=2, fontsize=8, title="rank. mode: BIC, ε (● 7th-arc crossing, ◆ end point E)",
+               title_fontsize=8)  # fmt: skip
     missing = [m["name"] for m in doc["modes"] if not m.get("solution")]
     t = title or f"{len(modes)} flight hypotheses, joint BTO+BFO fit, ranked by BIC"
     if missing:
