@@ -257,7 +257,7 @@ def test_a_signal_stops_cleanly_and_resumes(tmp_path, sig, code):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] and summary["counts"]["done"] == 2 and summary["counts"]["pending"] == 2
     _wait_for(lambda: not any(_alive(p) for p in workers), 10, "the workers to exit")
-    assert _main([*args[:4], "-j", "1", "-q"]) == 0  # resume: only the rest runs
+    assert _main([*args[:4], "--method", "nlp", "-j", "1", "-q"]) == 0  # resume: only the rest runs
     recs = lines(out / "runs.jsonl")
     assert sorted(r["id"] for r in recs[:2]) == sorted(ids[:2]) and sorted(r["id"] for r in recs) == sorted(ids)
     summary = json.loads((out / "summary.json").read_text())
