@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "out" / "reproduce"
 FIG = ROOT / "docs" / "figures"
 EXE = [sys.executable, "-m", "mh370nlp"]
-KEPT_SECTIONS = ("pleter2016", "compare")  # sections of docs/reproduction.md other scripts write
+KEPT_SECTIONS = ("pleter2016",)  # sections of docs/reproduction.md other scripts write
 
 
 def run(args: list[str], *, check: bool = True, limit: int | None = 60) -> tuple[str, float]:
@@ -128,6 +128,17 @@ def main() -> None:
     cli.append("`--method grid` evaluates the forward model on the whole `[search]` box (42 240 points for "
                "pleter2016) and writes the same tables:\n\n" + block(a, out_grid, dt_grid))  # fmt: skip
 
+    # --- compare: every flight hypothesis of problems/modes on the joint fit
+    cmp_dir = OUT / "compare"
+    modes = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "problems" / "modes").glob("*.toml"))
+    a = ["compare", *modes, "-j", "2", "-o", str(cmp_dir.relative_to(ROOT))]
+    out_cmp, dt_cmp = run(a, limit=70)
+    shown = ["compare", "problems/modes/*.toml", "-j", "2", "-o", str(cmp_dir.relative_to(ROOT))]
+    text = (ROOT / "scripts" / "cli_compare.md").read_text()
+    cli.append(text.replace("{console}", block(shown, out_cmp, dt_cmp)))
+    if (cmp_dir / "comparison.png").exists():
+        shutil.copy(cmp_dir / "comparison.png", FIG / "comparison.png")
+
     # --- BFO-only latitude
     bl = OUT / "bfo_latitude.json"
     a = ["bfo-latitude", "--lat0", "0,0.4,0.8", "--lon0", "94", "-o", str(bl.relative_to(ROOT))]
@@ -214,6 +225,7 @@ def main() -> None:
                f"{min(s['epsilon_km'] for s in gsum['solutions']):.3f} km; wall time {dt_grid:.0f} s with 2 "
                "workers. Flight levels:\n")  # fmt: skip
     rep.append((grid_dir / "flight_levels.md").read_text())
+    rep.append(compare_section(json.loads((cmp_dir / "comparison.json").read_text()), dt_cmp))
     rep.append("\n## BFO-only latitude (Tas 2015)\n")
     rep.append("| lat0 | lat at 00:11 | lon at 00:11 | v_lat kt at 00:11 | lat at 00:19 |\n|---|---|---|---|---|")
     for r in bld["runs"]:
@@ -235,6 +247,33 @@ def main() -> None:
 
     (ROOT / "docs" / "cli.md").write_text(header + "\n".join(cli).rstrip("\n") + "\n\n" + reference_markdown())
     print("wrote docs/reproduction.md, docs/cli.md and docs/figures/*.png")
+
+
+def compare_section(doc: dict, wall_s: float) -> str:
+    """The flight hypotheses compared (``mh370nlp compare``), with issue 11's targets."""
+    rows = ["## Every flight hypothesis on the joint BTO+BFO fit (`mh370nlp compare problems/modes/*.toml`)\n",
+            f"Each mode swept by the multistart NLP from its `[sweep.starts.compare]` box (each start at FL 350, 390 "
+            f"and 430), ranked by BIC = χ² + k ln n; {wall_s:.0f} s with 2 workers. Targets: the best mode's BTO RMS "
+            "≤ 29 µs and BFO RMS ≤ 5 Hz on the fitted messages.\n",
+            "| rank | mode | FL | ε km | BTO RMS µs | BFO RMS Hz | bias Hz | BIC | ΔBIC | 7th arc (lat, lon) "
+            "| E (lat, lon) | fuel error s | targets |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for m in doc["modes"]:
+        if m["status"] != "ok":
+            rows.append(f"| — | {m['name']} | | no solution: {m['reason']} | | | | | | | | | |")
+            continue
+        ok = m["bto_rms_us"] <= 29.0 and m["bfo_rms_hz"] <= 5.0
+        fl = m["solution"]["parameters"]["fl"]
+        fe = "—" if m["fuel_error_s"] is None else f"{m['fuel_error_s']:+.0f}"
+        rows.append(f"| {m['rank']} | {m['name']} | {fl:.0f} | {m['epsilon_km']:.2f} | {m['bto_rms_us']:.1f} | "
+                    f"{m['bfo_rms_hz']:.2f} | {m['bfo_bias_hz']:.1f} | {m['bic']:.2f} | {m['delta_bic']:.2f} | "
+                    f"{m['arc7_lat_deg']:.2f}, {m['arc7_lon_deg']:.2f} | {m['end_lat_deg']:.2f}, "
+                    f"{m['end_lon_deg']:.2f} | {fe} | {'met' if ok else 'not met'} |")  # fmt: skip
+    met = [m["name"] for m in doc["modes"]
+           if m["status"] == "ok" and m["bto_rms_us"] <= 29.0 and m["bfo_rms_hz"] <= 5.0]  # fmt: skip
+    rows.append("\nModes that meet both targets: " + (", ".join(met) if met else "none") + ".\n")
+    rows.append("![every mode's best trajectory](figures/comparison.png)\n")
+    return "\n".join(rows)
 
 
 if __name__ == "__main__":
