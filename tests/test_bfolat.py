@@ -1,8 +1,10 @@
 """The BFO-only latitude method of Tas (2015), METHOD.md section 8: D(t) against the foundation's BFO terms,
-step convergence, a twin experiment against a known path, the error budget against Tas's magnitudes, the CLI."""
+step convergence, a twin experiment against a known path, the error budget against Tas's magnitudes, the d_model
+bias against an independent computation, the paper's inputs against its S33-S35, the CLI."""
 
 from __future__ import annotations
 
+import csv
 import json
 from datetime import datetime
 
@@ -11,6 +13,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from mh370nlp.bfolat import (
+    ASHTON_TABLE9_TERMS_HZ,
     OS_TAS_ECEF_M,
     TAS2015_BUDGET_KM2_S,
     BfoLatitudeError,
@@ -23,7 +26,7 @@ from mh370nlp.bfolat import (
     tas_doppler_hz,
 )
 from mh370nlp.cli.main import main
-from mh370nlp.core.constants import KT_M_S
+from mh370nlp.core.constants import GEO_RADIUS_M, KT_M_S, SAT_NOMINAL_LON_DEG
 from mh370nlp.models import bfo, bto, geodesy
 from mh370nlp.models.satellite import ephemeris
 from mh370nlp.results.documents import validate
@@ -33,7 +36,7 @@ H_M = 10668.0
 
 @pytest.fixture(scope="module")
 def result():
-    return bfo_latitude()  # lat0 0, 0.4, 0.8; lon0 94; bias 150 Hz; Euler 60 s
+    return bfo_latitude()  # lat0 0, 0.4, 0.8; lon0 94; bias 150 Hz; the defaults: RK4, dt 60 s, exact inputs
 
 
 # ------------------------------------------------------------------------------- the twin path
@@ -155,8 +158,11 @@ def test_twin_experiment_recovers_the_path_within_the_budget(twin, method):
         t_s = (t - datetime.fromisoformat("2014-03-07T00:00:00+00:00")).total_seconds()
         lat_true, lon_true = twin(t_s)
         err = h["lat_deg"] - lat_true
+        # the band is symmetric about the reconstruction shifted by the first-order D's signed bias.  The fit band
+        # is the fit's RMS misfit held all night, not its largest: at 20:41 the misfit costs 0.026 deg against a
+        # fit band of 0.021, hence 0.01 deg (1 km) of slack
         band = h["lat_err_deg"] + h["lat_err_fit_deg"]
-        assert abs(err) <= band + 1e-9, (h["name"], err, band)
+        assert abs(err - h["lat_d_model_bias_deg"]) <= band + 0.01, (h["name"], err, band)
         worst = max(worst, abs(err))
         # the signed budget predicts the error: what is left after the correction is small
         if abs(err) > 0.3:
@@ -214,7 +220,8 @@ def test_error_budget_matches_tas_magnitudes(result):
         assert ref["total_start"] / 1.5 <= s["tas_total_start_km2_s"] <= ref["total_start"] * 1.5
         assert ref["total_end"] / 1.5 <= s["tas_total_end_km2_s"] <= ref["total_end"] * 1.5
         assert s["tas_total_end_km2_s"] > s["tas_total_start_km2_s"]  # it rises
-        assert s["max_abs_d_model_km2_s"] < 10.0  # the term Tas does not list is of the same order
+        # the term Tas does not list is of the same order, and one-signed: a bias (METHOD: up to about 7 km^2/s)
+        assert -8.0 < s["d_model_bias_min_km2_s"] < -5.0 and s["d_model_bias_max_km2_s"] < 0.1
         budget = run.error_budget
         assert budget[-1]["time_utc"].startswith("2014-03-08T00:19")
         # the fixed (p - s)_xy term grows from nothing
@@ -222,7 +229,7 @@ def test_error_budget_matches_tas_magnitudes(result):
         assert fix[0] < 0.1 and fix[-1] > 0.9 * fix.max() and fix[len(fix) // 2] < fix[-1]
         # the velocity error is the total over s_z, and relative to v_pz
         for b, sp in zip(budget[::40], run.series[::40], strict=True):
-            assert b["v_pz_err_m_s"] == pytest.approx(b["total_km2_s"] * 1e6 / abs(b["s_z_km"] * 1e3), rel=1e-9)
+            assert b["v_pz_err_m_s"] == pytest.approx(b["band_total_km2_s"] * 1e6 / abs(b["s_z_km"] * 1e3), rel=1e-9)
             assert b["v_pz_rel_err"] == pytest.approx(b["v_pz_err_m_s"] / abs(sp["v_pz_m_s"]), rel=1e-9)
         # METHOD's growth factor exp(int v_sz/s_z dt) is s_z(t)/s_z(0); errors grow as its inverse, ~3x by 00:19
         for b in budget:
@@ -259,6 +266,127 @@ def test_bias_and_noise_sensitivities_are_linear_responses(result):
     assert 0.0 < abs(moved["lat_deg"] - base["lat_deg"]) <= base["lat_sigma_bfo_deg"]
 
 
+# -------------------------------------------------------------------- the d_model bias (METHOD 8)
+def _d_model_independent_km2_s(t, lat, lon, ve, vn):
+    """(c/f)|p| (D_Tas - (dF_up + df_comp)) from the vectors alone (no models.bfo): the uplink with |p - s|,
+    the AES's compensation toward its nominal satellite, Tas's D with |p|.  Also the |p - s| -> |p| part alone,
+    N (1 - |p| / |p - s|) with N = (v_s - v_p) . (p - s): what is left is Os against the nominal satellite."""
+    S, vs = (np.array(x, float) for x in ephemeris("table4").state(t))
+    P = np.array(geodesy.geodetic_to_ecef(lat, lon, H_M), float)
+    vp = np.array(geodesy.enu_to_ecef_vector(ve, vn, 0.0, lat, lon), float)
+    os_ = np.array(OS_TAS_ECEF_M)
+    p, s = P - os_, S - os_
+    lam = np.radians(SAT_NOMINAL_LON_DEG)
+    to_nominal = P - GEO_RADIUS_M * np.array([np.cos(lam), np.sin(lam), 0.0])
+    pn, psn = np.linalg.norm(p), np.linalg.norm(p - s)
+    n_rate = (vs - vp) @ (p - s)  # m^2/s
+    tas = p @ vs + s @ (vp - vs)  # |p| D_Tas c / f, m^2/s
+    exact = pn * (n_rate / psn + vp @ to_nominal / np.linalg.norm(to_nominal))  # |p| (dF_up + df_comp) c / f
+    return (tas - exact) * 1e-6, n_rate * (1.0 - pn / psn) * 1e-6
+
+
+def test_d_model_is_a_signed_bias_against_an_independent_computation(twin, result):
+    """d_model is Tas's |p - s| -> |p| step: negative all along the southerly track, up to 6-7 km^2/s near 23:14,
+    computed here from the vectors; its latitude shift (reconstructed minus true, north) matches the true path's,
+    about +1.5 deg at 00:11 (METHOD 8); and it is kept out of the symmetric band."""
+    os_ = np.array(OS_TAS_ECEF_M)
+    p0 = np.array(geodesy.geodetic_to_ecef(twin.lat0, twin.lon0, H_M)) - os_
+    s0 = np.array(ephemeris("table4").position(twin.t0)) - os_
+    pings = {p.name: p.time_s for p in twin.pings}
+    sizes = {}
+    for name in ("arc3", "arc5", "call2314", "arc6"):
+        t = pings[name]
+        lat, lon = twin(t)
+        got = budget_terms_km2_s(np.array([t]), np.array([lat]), np.array([lon]), H_M, np.array([twin.ve]),
+                                 np.array([twin.vn]), d_hz=np.array([0.0]), p0_m=p0, s0_m=s0)["d_model"][0]  # fmt: skip
+        total, ps_part = _d_model_independent_km2_s(t, lat, lon, twin.ve, twin.vn)
+        assert got == pytest.approx(total, rel=1e-6, abs=1e-6), name
+        assert total < 0.0 and ps_part < 0.0 and abs(total - ps_part) < 0.15, (name, total, ps_part)
+        sizes[name] = total
+    assert sizes["arc3"] > sizes["arc5"] > sizes["call2314"] < sizes["arc6"]  # -1.2, -6.1, -6.7, -5.9 km^2/s
+    assert 6.0 < -sizes["call2314"] < 8.0  # METHOD: up to about 7 km^2/s
+
+    # its latitude shift along the reconstruction against the same integral along the true path
+    run = bfo_latitude((twin.lat0,), twin.lon0, 150.0, 30.0, pings=twin.pings).runs[0]
+    for name in ("arc5", "arc6"):
+        h = run.handshake(name)
+        t = np.linspace(twin.t0, twin.t0 + h["t_rel_s"], 2001)
+        lat, lon = twin(t)
+        terms = budget_terms_km2_s(t, lat, lon, H_M, twin.ve + 0 * t, twin.vn + 0 * t, d_hz=0 * t, p0_m=p0, s0_m=s0)
+        y = terms["d_model"] * 1e6
+        dz_dlat = (geodesy.meridian_radius_m(lat[-1]) + H_M) * np.cos(np.radians(lat[-1])) * np.pi / 180.0
+        shift = -float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t))) / terms["s_z_m"][-1] / dz_dlat
+        assert h["lat_d_model_bias_deg"] == pytest.approx(shift, rel=0.05), name
+    assert 1.2 < run.handshake("arc6")["lat_d_model_bias_deg"] < 2.0
+
+    # on the real data: the same sign and size, and the band is the other three terms only
+    for r in result.runs:
+        h = r.handshake("00:11")
+        assert 1.2 < h["lat_d_model_bias_deg"] < 2.0, r.lat0_deg
+        s = r.budget_summary
+        assert s["lat_d_model_bias_end_deg"] > h["lat_d_model_bias_deg"]
+        for b in r.error_budget[::30]:
+            band = [b["ignored_sxy_vpxy_km2_s"], b["p0_approx_km2_s"], b["fixed_ps_xy_km2_s"]]
+            assert b["band_total_km2_s"] == pytest.approx(sum(abs(v) for v in band), rel=1e-12, abs=1e-12)
+            assert b["signed_sum_km2_s"] == pytest.approx(sum(band) + b["d_model_bias_km2_s"], abs=1e-9)
+        assert min(b["d_model_bias_km2_s"] for b in r.error_budget) == s["d_model_bias_min_km2_s"]
+
+
+# ------------------------------------------------------------- the exact inputs and the paper's
+EXACT_0011_DEG = {0.0: -37.143, 0.4: -35.770, 0.8: -34.419}  # the default's figures before the paper preset
+EXACT_0019_DEG = {0.0: -38.668, 0.4: -37.119, 0.8: -35.600}
+TABLE9_CLOCK = {"arc2": "19:41:03", "arc3": "20:41:05", "arc4": "21:41:27", "arc5": "22:41:22", "call2314": "23:14:00",
+                "arc6": "00:11:00"}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return bfo_latitude(inputs="paper")
+
+
+def test_exact_default_is_unchanged(result):
+    """The default stays the exact computation: about S34.4-S37.1 at 00:11 (METHOD 8), the same figures."""
+    assert result.settings["inputs"] == "exact"
+    for r in result.runs:
+        assert r.handshake("00:11")["lat_deg"] == pytest.approx(EXACT_0011_DEG[r.lat0_deg], abs=2e-3)
+        assert r.handshake("00:19")["lat_deg"] == pytest.approx(EXACT_0019_DEG[r.lat0_deg], abs=2e-3)
+    assert all(d["fit_time_utc"] == d["time_utc"] for d in result.d_values)
+    assert sorted(round(-r.handshake("00:11")["lat_deg"], 1) for r in result.runs) == [34.4, 35.8, 37.1]
+
+
+def test_paper_inputs_are_ashton_table9_as_printed(raw_dir, paper, result):
+    with open(raw_dir / "ashton-2015-jnav" / "table9_example_reconstructed_path.csv") as fh:
+        rows = list(csv.DictReader(line for line in fh if not line.startswith("#")))
+    assert [(r["time_utc"], float(r["dfdown_hz"]), float(r["dfsat_plus_afc_hz"])) for r in rows] == list(
+        ASHTON_TABLE9_TERMS_HZ
+    )
+    table = {r["time_utc"]: r for r in rows}
+    exact = {d["name"]: d for d in result.d_values}
+    assert paper.settings["inputs"] == "paper"
+    for d in paper.d_values:
+        r = table[TABLE9_CLOCK[d["name"]]]
+        assert (d["downlink_hz"], d["sat_afc_hz"]) == (float(r["dfdown_hz"]), float(r["dfsat_plus_afc_hz"]))
+        assert d["bfo_hz"] == float(r["bfo_meas_hz"]) and d["bias_hz"] == 150.0  # the logged BFOs are Table 9's
+        assert d["d_hz"] == d["bfo_hz"] - d["downlink_hz"] - d["sat_afc_hz"] - 150.0
+        assert d["time_utc"] == exact[d["name"]]["time_utc"]  # the burst is the logged one ...
+        # ... its value enters the fit at the paper's time: Table 9's, but 23:14 at "23:11"
+        fit_clock = "23:11:00" if d["name"] == "call2314" else TABLE9_CLOCK[d["name"]]
+        assert d["fit_time_utc"][11:19] == fit_clock
+        # the printed terms are the exact ones to about a hertz: the rows belong to these bursts
+        for key in ("downlink_hz", "sat_afc_hz"):
+            assert abs(d[key] - exact[d["name"]][key]) < 1.2, (d["name"], key)
+
+
+def test_paper_inputs_land_on_the_papers_s33_s35(paper):
+    """Tas gives 'S33-S35' at 00:11 for lat0 0-0.8 N, whole degrees: with his inputs the three starts land on
+    S35, S34 and S33 (S35.27, S33.92, S32.60 here).  The exact inputs give S37, S36, S34 (test above)."""
+    lat11 = {r.lat0_deg: r.handshake("00:11")["lat_deg"] for r in paper.runs}
+    assert [round(-lat11[v]) for v in (0.0, 0.4, 0.8)] == [35, 34, 33], lat11
+    assert all(-35.5 <= v <= -32.5 for v in lat11.values())
+    for r in paper.runs:
+        assert r.handshake("00:11")["lat_deg"] - EXACT_0011_DEG[r.lat0_deg] > 1.5  # about 1.8 deg north
+
+
 # --------------------------------------------------------------------------------- API and CLI
 @pytest.mark.parametrize(
     "kwargs",
@@ -271,6 +399,7 @@ def test_bias_and_noise_sensitivities_are_linear_responses(result):
         {"lon0_deg": 400.0},
         {"d_fit": "poly9"},
         {"method": "heun"},
+        {"inputs": "tas"},
     ],
 )
 def test_api_rejects_bad_input(kwargs):
@@ -288,7 +417,8 @@ def test_cli_writes_schema_valid_json(tmp_path, capsys):
         assert needle in text
     doc = json.loads(out.read_text())
     validate(doc)
-    assert doc["schema_version"] == "1.0" and doc["kind"] == "mh370nlp.bfo_latitude"
+    assert doc["schema_version"] == "2.0" and doc["kind"] == "mh370nlp.bfo_latitude"
+    assert doc["method"]["inputs"] == "exact"
     assert [r["lat0_deg"] for r in doc["runs"]] == [0.0, 0.4, 0.8]
     for r in doc["runs"]:
         assert r["lon0_deg"] == 94.0 and r["bfo_bias_hz"] == 150.0
@@ -312,6 +442,7 @@ def test_cli_writes_schema_valid_json(tmp_path, capsys):
         (["--dt-s", "0"], "--dt-s"),
         (["--lon0", "x"], "--lon0"),
         (["--method", "heun"], "--method"),
+        (["--inputs", "tas"], "--inputs"),
     ],
 )
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, args, needle):
@@ -320,6 +451,23 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, args, needle):
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and err[0].startswith("mh370nlp: error:") and needle in err[0], err
     assert not out.exists()
+
+
+def test_cli_paper_inputs(tmp_path, capsys, paper):
+    out = tmp_path / "paper.json"
+    assert main(["bfo-latitude", "--inputs", "paper", "-q", "-o", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    validate(doc)
+    assert doc["method"]["inputs"] == "paper"
+    assert [r["handshakes"][5]["lat_deg"] for r in doc["runs"]] == [
+        pytest.approx(r.handshake("arc6")["lat_deg"], abs=1e-12) for r in paper.runs
+    ]
+    assert main(["bfo-latitude", "--inputs", "paper", "--lat0", "0"]) == 0
+    text = capsys.readouterr().out
+    for needle in ("inputs paper:", "Table 9", "23:11:00", "D-model", "+-band", "-35.266"):
+        assert needle in text, needle
+    assert main(["bfo-latitude", "--help"]) == 0
+    assert "exact (default" in " ".join(capsys.readouterr().out.split())
 
 
 def test_a_latitude_the_arcs_miss_gives_nulls_and_a_warning():

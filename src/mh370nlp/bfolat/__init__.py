@@ -2,11 +2,13 @@
 
 An estimator of the aircraft's latitude from the BFOs alone, independent of the flight-dynamics NLP:
 
-* :mod:`.terms`: ``D = BFO - dF_down - (df_sat + df_AFC) - df_bias`` per burst (the foundation's BFO terms), and
-  Tas's closed form of ``D``;
+* :mod:`.terms`: ``D = BFO - dF_down - (df_sat + df_AFC) - df_bias`` per burst (the foundation's BFO terms, or
+  with ``inputs="paper"`` the terms as Ashton's Table 9 prints them at the paper's times), and Tas's closed form
+  of ``D``;
 * :mod:`.fit`: the smooth fit ``D(t)`` (a weighted cubic by default);
 * :mod:`.integrate`: the p_z equation on a time grid, with the package's RK4 (or Euler, the method's own);
-* :mod:`.budget`: the error budget along the reconstructed path and the latitude bands;
+* :mod:`.budget`: the error budget along the reconstructed path: the symmetric latitude band, and the signed bias
+  of Tas's first-order ``D`` (``d_model``);
 * :mod:`.method`: :func:`bfo_latitude`, the longitudes from the BTO arcs and the rows of the result;
 * :mod:`.result`: :class:`BfoLatitudeResult`, its JSON document and its table.
 
@@ -35,16 +37,31 @@ from .fit import D_FITS, DFit, fit_d
 from .integrate import METHODS, integrate_linear, latitude_from_z
 from .method import DEFAULT_H_M, DEFAULT_LAT0_DEG, DEFAULT_LON0_DEG, bfo_latitude
 from .result import KIND, SCHEMA_VERSION, BfoLatitudeResult, BfoLatitudeRun, format_table
-from .terms import OS_TAS_ECEF_M, BfoLatitudeError, DTerms, Ping, d_terms, default_pings, tas_doppler_hz
+from .terms import (
+    ASHTON_TABLE9_TERMS_HZ,
+    INPUTS,
+    OS_TAS_ECEF_M,
+    PAPER_TIME_MOVES,
+    BfoLatitudeError,
+    DTerms,
+    Ping,
+    d_terms,
+    default_pings,
+    paper_d_terms,
+    tas_doppler_hz,
+)
 
 __all__ = [
+    "ASHTON_TABLE9_TERMS_HZ",
     "DEFAULT_H_M",
     "DEFAULT_LAT0_DEG",
     "DEFAULT_LON0_DEG",
     "D_FITS",
+    "INPUTS",
     "KIND",
     "METHODS",
     "OS_TAS_ECEF_M",
+    "PAPER_TIME_MOVES",
     "SCHEMA_VERSION",
     "TAS2015_BUDGET_KM2_S",
     "BfoLatitudeError",
@@ -63,5 +80,6 @@ __all__ = [
     "format_table",
     "integrate_linear",
     "latitude_from_z",
+    "paper_d_terms",
     "tas_doppler_hz",
 ]

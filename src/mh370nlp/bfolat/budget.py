@@ -1,25 +1,29 @@
 """The error budget of the BFO-only method along a reconstructed path (METHOD.md section 8), in km^2/s.
 
-Signed so that the exact equation reads ``p_z v_sz + s_z v_pz = R + sum of the terms``:
+Signed so that the exact equation reads ``p_z v_sz + s_z v_pz = R + sum of the terms``.  Three terms make the
+symmetric band (their sign changes along a path, or is unknown for the true path), one is a signed bias:
 
 * ``ignored``: ``-(s_x v_px + s_y v_py)``, the term dropped (Tas: below about 5);
 * ``p0``: ``(c/f) D (|p(t)| - |p(0)|)``, the cost of ``|p| ~ |p(0)|`` (Tas: below about 6);
 * ``fixed_ps_xy``: ``[(s - p)_x(t) - (s - p)_x(0)] v_sx + [(s - p)_y(t) - (s - p)_y(0)] v_sy``, the cost of fixing
   ``(p - s)_x,y`` (Tas: below about 5, growing linearly);
-* ``d_model``: ``(c/f) |p| (D_Tas - (dF_up + df_comp))``, the difference between Tas's ``D`` and the foundation's
-  uplink plus compensation on the same path (``|p - s|`` vs ``|p|``, and ``Os`` vs the AES's nominal satellite).
-  Not in Tas's budget; reported separately and included in the band.
+* ``d_model``: ``(c/f) |p| (D_Tas - (dF_up + df_comp))``, the difference between Tas's ``D`` (a first-order form:
+  ``|p - s|`` replaced by ``|p|``, and ``Os`` for the AES's nominal satellite) and the foundation's uplink plus
+  compensation on the same path.  Not in Tas's budget.  It keeps one sign on a southerly track (down to about
+  -7 km^2/s near 23:14), so it is a **bias**, reported with its sign and its effect on latitude, not in the band.
 
 ``tas_total`` rebuilds Tas's total the way it is stated: the run's largest ``|ignored|`` plus the largest
 ``|p0|`` plus the running largest ``|fixed_ps_xy|`` (Tas: about 11 at 19:41 rising to about 16 at 00:20).
-``total`` is the instantaneous ``sum |term|`` of all four; ``v_pz_err = total / s_z`` (and ``v_pz_rel_err``
-relative to ``|v_pz|``).
+``band_total`` is the instantaneous ``sum |term|`` of the three band terms; ``v_pz_err = band_total / s_z`` (and
+``v_pz_rel_err`` relative to ``|v_pz|``).
 
-**Latitude bands.**  ``lat_err`` is ``(int_0^t total dt') / s_z(t)`` converted to latitude, plus the integrator's
-truncation error (added by the caller).  ``lat_bias_est`` is the same integral of the *signed* sum: the estimated
-true-minus-reconstructed latitude (in the twin experiment it explains about 95 % of the error).  ``lat_err_fit`` is
-the band of a D(t) error equal to the fit's RMS residual held all night (it bounds the fit's misfit between the
-BFOs on noise-free data).
+**Latitude.**  ``lat_err`` is ``(int_0^t band_total dt') / s_z(t)`` converted to latitude, plus the integrator's
+truncation error (added by the caller): a symmetric +- band.  ``lat_d_model_bias`` is the same integral of the
+signed ``d_model``, as the shift it gives the reconstruction (reconstructed minus true; positive: the first-order
+``D`` puts the aircraft north of where the exact one would, about +1.5 deg at 00:11).  ``lat_bias_est`` is the
+integral of the signed sum of all four terms: the estimated true-minus-reconstructed latitude (in the twin
+experiment it explains about 95 % of the error).  ``lat_err_fit`` is the band of a D(t) error equal to the fit's
+RMS residual held all night (it bounds the fit's misfit between the BFOs on noise-free data).
 """
 
 from __future__ import annotations
@@ -88,13 +92,15 @@ def budget_terms_km2_s(t_s, lat_deg, lon_deg, h_m, ve_m_s, vn_m_s, *, d_hz, p0_m
 
 @dataclass(frozen=True)
 class ErrorBudget:
-    """The budget along a series of times (arrays over the series): the four terms (km^2/s, rows ignored,
-    p0_approx, fixed_ps_xy, d_model), their sums, the fit band, the satellite's s_z (m) and v_sz (m/s), and the
-    latitude bands they imply (deg; the model band without the truncation error)."""
+    """The budget along a series of times (arrays over the series): the three band terms (km^2/s, rows ignored,
+    p0_approx, fixed_ps_xy) and ``d_model`` (km^2/s, signed), the sums, the fit band, the satellite's s_z (m) and
+    v_sz (m/s), and the latitudes they imply (deg; the model band without the truncation error, the d_model
+    bias as reconstructed minus true)."""
 
     t_s: np.ndarray
     terms: np.ndarray
-    total: np.ndarray
+    d_model: np.ndarray
+    band_total: np.ndarray
     signed: np.ndarray
     tas_total: np.ndarray
     fit_band: np.ndarray
@@ -103,6 +109,7 @@ class ErrorBudget:
     lat_err_model_deg: np.ndarray
     lat_err_fit_deg: np.ndarray
     lat_bias_deg: np.ndarray
+    lat_d_model_bias_deg: np.ndarray
     integrating: np.ndarray
     v_pz_err_m_s: np.ndarray
 
@@ -122,9 +129,9 @@ def error_budget(t_s, lat_deg, lon_deg, v_north_m_s, dz_dlat_m, *, h_m: float, d
     ve = dlon_dt * DEG * (geodesy.prime_vertical_radius_m(lat_deg) + h_m) * np.cos(lat_deg * DEG)
     bt = budget_terms_km2_s(t_s, lat_deg, lon_deg, h_m, ve, v_north_m_s, d_hz=d_hz, p0_m=p0_m, s0_m=s0_m, eph=eph,
                             origin=tuple(origin))  # fmt: skip
-    terms = np.array([bt["ignored"], bt["p0_approx"], bt["fixed_ps_xy"], bt["d_model"]])
-    total = np.sum(np.abs(terms), axis=0)
-    signed = np.sum(terms, axis=0)
+    terms = np.array([bt["ignored"], bt["p0_approx"], bt["fixed_ps_xy"]])
+    band_total = np.sum(np.abs(terms), axis=0)
+    signed = np.sum(terms, axis=0) + bt["d_model"]
     tas_total = np.nanmax(np.abs(terms[0])) + np.nanmax(np.abs(terms[1])) + np.fmax.accumulate(np.abs(terms[2]))
     fit_band = C_M_S / F_UP_HZ * bt["p_norm_m"] * rms_resid_hz * 1e-6  # km^2/s: the fit's RMS residual all night
     sz = bt["s_z_m"]
@@ -134,17 +141,19 @@ def error_budget(t_s, lat_deg, lon_deg, v_north_m_s, dz_dlat_m, *, h_m: float, d
     return ErrorBudget(
         t_s=t_s,
         terms=terms,
-        total=total,
+        d_model=bt["d_model"],
+        band_total=band_total,
         signed=signed,
         tas_total=tas_total,
         fit_band=fit_band,
         s_z_m=sz,
         v_sz_m_s=vsz,
-        lat_err_model_deg=_cumtrapz(total * 1e6, t_s) / per_deg,
+        lat_err_model_deg=_cumtrapz(band_total * 1e6, t_s) / per_deg,
         lat_err_fit_deg=_cumtrapz(fit_band * 1e6, t_s) / per_deg,
         lat_bias_deg=_cumtrapz(signed * 1e6, t_s) / per_deg,
+        lat_d_model_bias_deg=_cumtrapz(-bt["d_model"] * 1e6, t_s) / per_deg,  # the term is true minus model
         integrating=np.exp(_cumtrapz(vsz / sz, t_s)),
-        v_pz_err_m_s=total * 1e6 / np.abs(sz),
+        v_pz_err_m_s=band_total * 1e6 / np.abs(sz),
     )
 
 
@@ -159,9 +168,9 @@ def budget_rows(b: ErrorBudget, v_pz_m_s: np.ndarray, t0_s: float) -> list[dict[
             "ignored_sxy_vpxy_km2_s": float(b.terms[0][k]),
             "p0_approx_km2_s": float(b.terms[1][k]),
             "fixed_ps_xy_km2_s": float(b.terms[2][k]),
-            "d_model_km2_s": float(b.terms[3][k]),
+            "band_total_km2_s": float(b.band_total[k]),
+            "d_model_bias_km2_s": float(b.d_model[k]),
             "signed_sum_km2_s": float(b.signed[k]),
-            "total_km2_s": float(b.total[k]),
             "tas_total_km2_s": float(b.tas_total[k]),
             "d_fit_band_km2_s": float(b.fit_band[k]),
             "v_pz_err_m_s": float(b.v_pz_err_m_s[k]),
@@ -175,15 +184,18 @@ def budget_rows(b: ErrorBudget, v_pz_m_s: np.ndarray, t0_s: float) -> list[dict[
 
 
 def budget_summary(b: ErrorBudget) -> dict[str, float]:
-    """The run's largest terms, Tas's total at both ends and the error growth factor at the end."""
+    """The run's largest band terms, the band and Tas's totals at both ends, the d_model bias's signed range and
+    its latitude shift at the end, and the error growth factor at the end."""
     return {
         "max_abs_ignored_km2_s": float(np.nanmax(np.abs(b.terms[0]))),
         "max_abs_p0_approx_km2_s": float(np.nanmax(np.abs(b.terms[1]))),
         "max_abs_fixed_ps_xy_km2_s": float(np.nanmax(np.abs(b.terms[2]))),
-        "max_abs_d_model_km2_s": float(np.nanmax(np.abs(b.terms[3]))),
         "tas_total_start_km2_s": float(b.tas_total[0]),
         "tas_total_end_km2_s": float(b.tas_total[-1]),
-        "total_start_km2_s": float(b.total[0]),
-        "total_end_km2_s": float(b.total[-1]),
+        "band_total_start_km2_s": float(b.band_total[0]),
+        "band_total_end_km2_s": float(b.band_total[-1]),
+        "d_model_bias_min_km2_s": float(np.nanmin(b.d_model)),
+        "d_model_bias_max_km2_s": float(np.nanmax(b.d_model)),
+        "lat_d_model_bias_end_deg": float(b.lat_d_model_bias_deg[-1]),
         "error_growth_factor_end": float(1.0 / b.integrating[-1]),
     }

@@ -8,6 +8,12 @@ latitude; the longitudes come from the BTO arcs, the bands from :mod:`.budget`, 
 (:func:`mh370nlp.models.bto.arc_crossing`).  Where a handshake has no BTO (the 23:14 call) and along the 1-minute
 series, the BTO is interpolated in time (PCHIP through the measured BTOs); the handshake rows say which.
 
+**Inputs.**  ``inputs="exact"`` (default) computes every term removed from the BFOs at the logged burst times
+(about S34.4-S37.1 at 00:11 for lat0 0-0.8 deg N); ``inputs="paper"`` takes Tas's own: the terms as printed in
+Ashton et al.'s Table 9 and the paper's list of times, which puts the 23:14 value at 23:11 (:mod:`.terms`).
+That gives S32.6-S35.3 (S33-S35 to the degree, the paper's figure); with every time of the list also cut to
+the minute (19:41:00, 20:41:00, ...) it would be S32.4-S35.1.
+
 **Truncation.**  The run is repeated at ``dt/2`` and the difference, Richardson-scaled, is the integrator's
 truncation error (about 0.03 deg at 00:11 for Euler at 60 s, nil for RK4); it is added to ``lat_err``.
 
@@ -35,7 +41,7 @@ from .budget import budget_rows, budget_summary, error_budget
 from .fit import D_FITS, DFit, fit_d
 from .integrate import METHODS, hermite_at, integrate_linear, latitude_from_z, merge_times, time_grid
 from .result import BfoLatitudeResult, BfoLatitudeRun
-from .terms import OS_TAS_ECEF_M, BfoLatitudeError, Ping, d_terms, default_pings
+from .terms import INPUTS, OS_TAS_ECEF_M, BfoLatitudeError, Ping, d_terms, default_pings, paper_d_terms
 
 DEFAULT_H_M = 10668.0  # FL350 (35 000 ft), the cruise height used for p(0), the inversion and the arcs, m
 DEFAULT_LAT0_DEG = (0.0, 0.4, 0.8)
@@ -43,9 +49,13 @@ DEFAULT_LON0_DEG = 94.0
 SERIES_STEP_S = 60.0  # the output series' resolution, s
 MAX_STEPS = 1_000_000  # refuse a step so small the loop would run for minutes
 MIN_SAT_Z_M = 50.0e3  # refuse when |s_z| falls below this: the method divides by s_z
+INPUTS_DESCRIPTION = {
+    "exact": "D terms from the package's BFO model (Ashton eq. 2) at the logged burst times",
+    "paper": "D terms as printed in Ashton et al. 2015 Table 9 (whole Hz), at the paper's times (23:14 at 23:11)",
+}
 
 
-def _check_inputs(lat0_list, lon0_deg, bfo_bias_hz, dt_s, h_m, method, d_fit) -> list[float]:
+def _check_inputs(lat0_list, lon0_deg, bfo_bias_hz, dt_s, h_m, method, d_fit, inputs) -> list[float]:
     if isinstance(lat0_list, str | bytes):
         raise BfoLatitudeError(f"lat0 must be a list of numbers, got {lat0_list!r}")
     try:
@@ -70,6 +80,8 @@ def _check_inputs(lat0_list, lon0_deg, bfo_bias_hz, dt_s, h_m, method, d_fit) ->
         raise BfoLatitudeError(f"unknown integrator {method!r}; choose one of {', '.join(METHODS)}")
     if d_fit not in D_FITS:
         raise BfoLatitudeError(f"unknown D(t) fit {d_fit!r}; choose one of {', '.join(D_FITS)}")
+    if inputs not in INPUTS:
+        raise BfoLatitudeError(f"unknown inputs {inputs!r}; choose one of {', '.join(INPUTS)}")
     return lats
 
 
@@ -78,13 +90,14 @@ def _d_value_rows(pings: Sequence[Ping], terms, fit: DFit, sig_b) -> list[dict[s
         {
             "name": p.name,
             "time_utc": format_utc(p.time_s),
+            "fit_time_utc": format_utc(d.t_fit_s),
             "bfo_hz": d.bfo_hz,
             "downlink_hz": d.downlink_hz,
             "sat_afc_hz": d.sat_afc_hz,
             "bias_hz": d.bias_hz,
             "d_hz": d.d_hz,
-            "d_fit_hz": float(fit(p.time_s)),
-            "d_fit_residual_hz": float(fit(p.time_s) - d.d_hz),
+            "d_fit_hz": float(fit(d.t_fit_s)),
+            "d_fit_residual_hz": float(fit(d.t_fit_s) - d.d_hz),
             "sigma_bfo_hz": float(s),
         }
         for p, d, s in zip(pings, terms, sig_b, strict=True)
@@ -119,6 +132,7 @@ def bfo_latitude(
     pings: Sequence[Ping] | None = None,
     t_end_s: float | None = None,
     sigma_bfo_hz: float | None = None,
+    inputs: str = "exact",
 ) -> BfoLatitudeResult:
     """Tas's BFO-only latitude reconstruction for each start latitude in ``lat0_deg_list``.
 
@@ -137,11 +151,13 @@ def bfo_latitude(
             BTO pings give the longitudes.  t = 0 is the first BFO.
         t_end_s: end of the integration (default: the last ping, 00:19:29 with the default pings).
         sigma_bfo_hz: the BFO noise for ``lat_sigma_bfo_deg`` (default: each ping's, 7 Hz).
+        inputs: ``"exact"`` (default: the terms removed from each BFO computed at its logged time) or
+            ``"paper"`` (Tas's: Ashton Table 9's printed terms, the 23:14 value at 23:11); see the module docstring.
 
     Raises :class:`BfoLatitudeError` for bad input, :class:`~mh370nlp.core.errors.DomainError` (or its
     ``EphemerisRangeError``) for times the ephemeris does not cover or a satellite too near the equator plane.
     """
-    lats0 = _check_inputs(lat0_deg_list, lon0_deg, bfo_bias_hz, dt_s, h_m, method, d_fit)
+    lats0 = _check_inputs(lat0_deg_list, lon0_deg, bfo_bias_hz, dt_s, h_m, method, d_fit, inputs)
     lon0_deg, bfo_bias_hz, dt_s, h_m = float(lon0_deg), float(bfo_bias_hz), float(dt_s), float(h_m)
     eph_ = ephemeris(eph) if isinstance(eph, str) else eph
     origin = np.asarray(origin_ecef_m, float)
@@ -162,8 +178,13 @@ def bfo_latitude(
     eph_.check_time(np.array([t0, t_end]))
     if (t_end - t0) / dt_s > MAX_STEPS:
         raise BfoLatitudeError(f"dt {dt_s:g} s is too small: over {MAX_STEPS} steps from t0 to the end")
-    terms = [d_terms(p.time_s, p.bfo_hz, bias_hz=bfo_bias_hz, eph=eph_) for p in bfo_pings]
-    t_b = np.array([p.time_s for p in bfo_pings])
+    if inputs == "paper":
+        terms = [paper_d_terms(p.time_s, p.bfo_hz, bias_hz=bfo_bias_hz) for p in bfo_pings]
+    else:
+        terms = [d_terms(p.time_s, p.bfo_hz, bias_hz=bfo_bias_hz, eph=eph_) for p in bfo_pings]
+    t_b = np.array([d.t_fit_s for d in terms])
+    if len(np.unique(t_b)) < len(t_b):
+        raise BfoLatitudeError("two BFOs take the same D-fit time (two pings on one Ashton Table 9 row?)")
     d_b = np.array([d.d_hz for d in terms])
     sig_b = np.array([p.sigma_bfo_hz if sigma_bfo_hz is None else float(sigma_bfo_hz) for p in bfo_pings])
     fit = fit_d(t_b, d_b, kind=d_fit, sigma_hz=sig_b, t0_s=t0)
@@ -253,6 +274,8 @@ def bfo_latitude(
 
     settings = {
         "name": "BFO-only latitude (Tas 2015, v0.3)",
+        "inputs": inputs,
+        "inputs_description": INPUTS_DESCRIPTION[inputs],
         "integrator": method,
         "dt_s": dt_s,
         "series_step_s": SERIES_STEP_S,
@@ -327,6 +350,7 @@ def _make_run(*, lat0, lon0, bias, h_m, eph, origin, t0, grid, z, slope, trunc, 
             "lat_err_deg": float(lat_err[k]),
             "lat_err_fit_deg": float(b.lat_err_fit_deg[k]),
             "lat_sigma_bfo_deg": float(ser["sig"][k]),
+            "lat_d_model_bias_deg": float(b.lat_d_model_bias_deg[k]),
             "lat_bias_est_deg": float(b.lat_bias_deg[k]),
             "p_z_km": float(ser["pz"][k] / 1e3),
             "v_pz_m_s": float(ser["vpz"][k]),
@@ -360,6 +384,7 @@ def _make_run(*, lat0, lon0, bias, h_m, eph, origin, t0, grid, z, slope, trunc, 
                 "lat_trunc_err_deg": float(hsb["trunc"][j]),
                 "lat_err_fit_deg": float(np.interp(t, series_t, b.lat_err_fit_deg)),
                 "lat_sigma_bfo_deg": float(hsb["sig"][j]),
+                "lat_d_model_bias_deg": float(np.interp(t, series_t, b.lat_d_model_bias_deg)),
                 "lat_bias_est_deg": float(np.interp(t, series_t, b.lat_bias_deg)),
                 "dlat_dbias_deg_per_hz": float(hsb["dbias"][j]),
                 "p_z_km": float(hsb["pz"][j] / 1e3),

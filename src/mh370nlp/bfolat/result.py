@@ -17,7 +17,7 @@ from ..results.documents import BFOLAT_KIND, document_text, write_document
 from ..results.io import json_safe
 from .budget import TAS2015_BUDGET_KM2_S
 
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "2.0"  # 2.0: the d_model bias apart from the band (renamed budget keys), the inputs
 KIND = BFOLAT_KIND
 
 
@@ -102,21 +102,24 @@ def format_table(res: BfoLatitudeResult) -> str:
     out = [
         f"BFO-only latitude (Tas 2015): bias {m['bfo_bias_hz']:g} Hz, height {m['h_m']:g} m, {m['integrator']} "
         f"dt {m['dt_s']:g} s, D(t) fit {m['d_fit']}, ephemeris {m['ephemeris']}, t0 {m['t0_utc'][11:19]} UTC",
+        f"inputs {m['inputs']}: {m['inputs_description']}",
         "D = BFO - dF_down - (df_sat+df_AFC) - bias (Hz):",
-        f"  {'handshake':<9} {'UTC':<8} {'BFO':>5} {'down':>7} {'sat+AFC':>7} {'D':>7} {'D fit':>7} {'resid':>6}",
+        f"  {'handshake':<9} {'UTC':<8} {'fit at':<8} {'BFO':>5} {'down':>7} {'sat+AFC':>7} {'D':>7} {'D fit':>7} "
+        f"{'resid':>6}",
     ]
     for d in res.d_values:
         out.append(
-            f"  {d['name']:<9} {d['time_utc'][11:19]:<8} {d['bfo_hz']:>5.0f} {d['downlink_hz']:>7.2f} "
-            f"{d['sat_afc_hz']:>7.2f} {d['d_hz']:>7.2f} {d['d_fit_hz']:>7.2f} {d['d_fit_residual_hz']:>6.2f}"
+            f"  {d['name']:<9} {d['time_utc'][11:19]:<8} {d['fit_time_utc'][11:19]:<8} {d['bfo_hz']:>5.0f} "
+            f"{d['downlink_hz']:>7.2f} {d['sat_afc_hz']:>7.2f} {d['d_hz']:>7.2f} {d['d_fit_hz']:>7.2f} "
+            f"{d['d_fit_residual_hz']:>6.2f}"
         )
     for r in res.runs:
         b = r.budget_summary
         out += [
             "",
             f"lat0 = {r.lat0_deg:g} deg N, lon0 = {r.lon0_deg:g} deg E",
-            f"  {'handshake':<9} {'UTC':<8} {'lat deg':>8} {'lon deg E':>9} {'v_lat kt':>8} {'+-model':>8} "
-            f"{'+-fit':>6} {'+-BFO 1s':>8} {'bias est':>8} {'dlat/dbias':>10}",
+            f"  {'handshake':<9} {'UTC':<8} {'lat deg':>8} {'lon deg E':>9} {'v_lat kt':>8} {'+-band':>7} "
+            f"{'+-fit':>6} {'+-BFO 1s':>8} {'D-model':>8} {'bias est':>8} {'dlat/dbias':>10}",
         ]
         for h in r.handshakes:
             lon = (
@@ -126,24 +129,30 @@ def format_table(res: BfoLatitudeResult) -> str:
             )
             out.append(
                 f"  {h['name']:<9} {h['time_utc'][11:19]:<8} {h['lat_deg']:>8.3f} {lon:>9} {h['v_lat_kt']:>8.1f} "
-                f"{h['lat_err_deg']:>8.2f} {h['lat_err_fit_deg']:>6.2f} {h['lat_sigma_bfo_deg']:>8.2f} "
-                f"{h['lat_bias_est_deg']:>+8.2f} {h['dlat_dbias_deg_per_hz']:>10.3f}"
+                f"{h['lat_err_deg']:>7.2f} {h['lat_err_fit_deg']:>6.2f} {h['lat_sigma_bfo_deg']:>8.2f} "
+                f"{h['lat_d_model_bias_deg']:>+8.2f} {h['lat_bias_est_deg']:>+8.2f} {h['dlat_dbias_deg_per_hz']:>10.3f}"
             )
         out.append(
-            f"  budget (km2/s): max |ignored| {b['max_abs_ignored_km2_s']:.2f} (Tas <5), max |p0| "
-            f"{b['max_abs_p0_approx_km2_s']:.2f} (<6), max |fixed (p-s)xy| {b['max_abs_fixed_ps_xy_km2_s']:.2f} (<5), "
-            f"max |D model| {b['max_abs_d_model_km2_s']:.2f} (not in Tas)"
+            f"  band (km2/s): max |ignored| {b['max_abs_ignored_km2_s']:.2f} (Tas <5), max |p0| "
+            f"{b['max_abs_p0_approx_km2_s']:.2f} (<6), max |fixed (p-s)xy| {b['max_abs_fixed_ps_xy_km2_s']:.2f} (<5); "
+            f"sum {b['band_total_start_km2_s']:.1f} -> {b['band_total_end_km2_s']:.1f}"
         )
         out.append(
             f"  Tas-style total {b['tas_total_start_km2_s']:.1f} -> {b['tas_total_end_km2_s']:.1f} km2/s "
             f"(Tas ~11 -> ~16); error growth factor s_z(0)/s_z(t) at the end {b['error_growth_factor_end']:.2f}"
         )
+        out.append(
+            f"  D-model bias (first-order D, not in Tas, not in the band): {b['d_model_bias_min_km2_s']:+.2f} to "
+            f"{b['d_model_bias_max_km2_s']:+.2f} km2/s; it moves lat by {b['lat_d_model_bias_end_deg']:+.2f} deg "
+            f"at the end (+: north)"
+        )
     out.append("")
     out.append(
-        "(lon*: on an interpolated BTO.  Bands in deg of latitude: +-model, the computed approximation budget plus "
-        "the integrator's truncation; +-fit, a D(t) error of the fit's RMS residual all night; +-BFO 1s, independent "
-        "BFO noise of sigma_bfo; bias est, the signed budget's estimate of true minus reconstructed; dlat/dbias, deg "
-        "per Hz of BFO bias)"
+        "(lon*: on an interpolated BTO.  In deg of latitude: +-band, the approximation budget (ignored, p0, fixed "
+        "(p-s)xy) plus the integrator's truncation; +-fit, a D(t) error of the fit's RMS residual all night; +-BFO "
+        "1s, independent BFO noise of sigma_bfo; D-model, the signed shift the first-order D gives the "
+        "reconstruction (reconstructed minus true, +: north), not in the band; bias est, the signed budget's "
+        "estimate of true minus reconstructed (all four terms); dlat/dbias, deg per Hz of BFO bias)"
     )
     for w in res.warnings:
         out.append(f"warning: {w}")

@@ -10,6 +10,14 @@ the uplink Doppler stay in ``D`` (aircraft and satellite motion): the method's d
 With ``p`` and ``s`` the aircraft and the satellite measured from the nominal satellite
 ``Os = (18155, 38063, 0) km`` (ECEF), Tas writes ``D = f / (c |p|) (p . v_s + s . (v_p - v_s))``; that equals
 ``dF_up + df_comp`` when ``|p - s| = |p|`` (see :func:`tas_doppler_hz` and the ``d_model`` budget term).
+
+**Two sets of inputs** (``inputs=``, :data:`INPUTS`):
+
+* ``"exact"`` (default): every removed term computed at the burst's logged time (:func:`d_terms`);
+* ``"paper"``: Tas's own inputs (:func:`paper_d_terms`): ``dF_down`` and ``df_sat + df_AFC`` as Ashton et al.
+  (2015) print them in Table 9, to the whole hertz (:data:`ASHTON_TABLE9_TERMS_HZ`), at Table 9's times, except
+  that the paper's list of times puts the 23:14 value at "23:11" (:data:`PAPER_TIME_MOVES`).  The value enters
+  the fit of ``D(t)`` at that time (``fit_time_s``); the BFO and the bias are the same as for ``"exact"``.
 """
 
 from __future__ import annotations
@@ -20,10 +28,34 @@ import numpy as np
 
 from ..core.constants import BFO_BIAS_HZ, C_M_S, F_UP_HZ
 from ..core.errors import Mh370Error
+from ..core.timebase import format_clock, parse_utc
 from ..models import bfo, satellite
 
 OS_TAS_ECEF_M = (18155.0e3, 38063.0e3, 0.0)
 """Tas's origin Os, the nominal satellite, ECEF (m) (METHOD.md section 8)."""
+
+INPUTS = ("exact", "paper")
+
+ASHTON_TABLE9_TERMS_HZ = (
+    # (time UTC, dF_down Hz, df_sat + df_AFC Hz), as printed (whole Hz): Ashton et al. 2015, J. Navigation 68(1),
+    # Table 9; the same rows as data/raw/ashton-2015-jnav/table9_example_reconstructed_path.csv (a test checks it)
+    ("16:30:00", -85.0, 29.0),
+    ("16:42:31", -79.0, 27.0),
+    ("16:55:53", -76.0, 26.0),
+    ("17:07:19", -72.0, 24.0),
+    ("18:25:27", -37.0, 11.0),
+    ("18:39:58", -30.0, 8.0),
+    ("19:41:03", 0.0, -1.0),
+    ("20:41:05", 29.0, -1.0),
+    ("21:41:27", 55.0, -18.0),
+    ("22:41:22", 78.0, -29.0),
+    ("23:14:00", 88.0, -33.0),
+    ("00:11:00", 101.0, -38.0),
+    ("00:19:29", 102.0, -38.0),
+)
+PAPER_TIME_MOVES = {"23:14:00": "23:11:00"}
+"""Where Tas's list of times differs from Table 9's: the 23:14 value is listed (and fitted) at "23:11"."""
+PAPER_MATCH_S = 60.0  # a BFO takes the Table 9 row printed within this many seconds of it
 
 
 class BfoLatitudeError(Mh370Error, ValueError):
@@ -65,10 +97,15 @@ class DTerms:
     downlink_hz: float
     sat_afc_hz: float
     bias_hz: float
+    fit_time_s: float | None = None  # where the value enters the fit of D(t), when not at time_s
 
     @property
     def d_hz(self) -> float:
         return self.bfo_hz - self.downlink_hz - self.sat_afc_hz - self.bias_hz
+
+    @property
+    def t_fit_s(self) -> float:
+        return self.time_s if self.fit_time_s is None else self.fit_time_s
 
 
 def d_terms(t_s: float, bfo_hz: float, *, bias_hz: float = BFO_BIAS_HZ, eph=None, sat_afc=bfo.sat_afc_hz) -> DTerms:
@@ -80,6 +117,26 @@ def d_terms(t_s: float, bfo_hz: float, *, bias_hz: float = BFO_BIAS_HZ, eph=None
         downlink_hz=float(bfo.downlink_doppler_hz(t_s, eph=eph)),
         sat_afc_hz=float(sat_afc(t_s) if callable(sat_afc) else sat_afc),
         bias_hz=float(bias_hz),
+    )
+
+
+def paper_d_terms(t_s: float, bfo_hz: float, *, bias_hz: float = BFO_BIAS_HZ) -> DTerms:
+    """The paper's D of the burst at ``t_s``: the Table 9 row printed within a minute of it, its terms to the
+    whole hertz, placed in the fit at the paper's time for that row (23:14 at "23:11")."""
+    rows = [(parse_utc(clock), clock, down, sat) for clock, down, sat in ASHTON_TABLE9_TERMS_HZ]
+    t_row, clock, down, sat = min(rows, key=lambda r: abs(r[0] - t_s))
+    if abs(t_row - t_s) > PAPER_MATCH_S:
+        raise BfoLatitudeError(
+            f"inputs 'paper': Ashton Table 9 prints no terms within {PAPER_MATCH_S:g} s of the BFO at "
+            f"{format_clock(t_s)}"
+        )
+    return DTerms(
+        time_s=float(t_s),
+        bfo_hz=float(bfo_hz),
+        downlink_hz=down,
+        sat_afc_hz=sat,
+        bias_hz=float(bias_hz),
+        fit_time_s=parse_utc(PAPER_TIME_MOVES.get(clock, clock)),
     )
 
 

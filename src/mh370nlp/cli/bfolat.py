@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..bfolat import D_FITS, METHODS, BfoLatitudeError, bfo_latitude
+from ..bfolat import D_FITS, INPUTS, METHODS, BfoLatitudeError, bfo_latitude
 from ..core.constants import BFO_BIAS_HZ, FT_M
 from ..core.timebase import parse_utc
 from ..models.satellite import EPHEMERIDES
@@ -38,6 +38,7 @@ def cmd_bfo_latitude(args: argparse.Namespace) -> int:
         d_fit=args.d_fit,
         eph=args.ephemeris,
         t_end_s=t_end,
+        inputs=args.inputs,
     )
     if not args.quiet:
         print(res)
@@ -86,6 +87,14 @@ def add_bfolat_parser(sub) -> None:
         choices=METHODS,
         default="rk4",
         help="integrator: rk4 (default; step-converged at 60 s) or euler (the method's own)",
+    )
+    b.add_argument(
+        "--inputs",
+        choices=INPUTS,
+        default="exact",
+        help="the terms removed from each BFO: exact (default; the package's BFO model at the logged times, about "
+        "S34.4-S37.1 at 00:11) or paper (Tas's: Ashton Table 9's printed downlink and sat+AFC terms, the 23:14 "
+        "value at 23:11; about S33-S35)",
     )
     b.add_argument("--d-fit", choices=D_FITS, default="poly3", help="smooth fit of D(t) (default poly3)")
     b.add_argument("--ephemeris", choices=EPHEMERIDES, default="table4", help="satellite ephemeris")
