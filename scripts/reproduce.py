@@ -144,7 +144,14 @@ def main() -> None:
     a = ["bfo-latitude", "--lat0", "0,0.4,0.8", "--lon0", "94", "-o", str(bl.relative_to(ROOT))]
     out_bl, dt_bl = run(a, limit=70)
     cli.append("## `mh370nlp bfo-latitude`\n\nThe BFO-only latitude reconstruction (Tas 2015) with its error "
-               "budget.\n\n" + block(a, out_bl, dt_bl))  # fmt: skip
+               "budget (a symmetric band, and the first-order D form as a signed bias).\n\n"
+               + block(a, out_bl, dt_bl))  # fmt: skip
+    bl_paper = OUT / "bfo_latitude_paper.json"
+    a = ["bfo-latitude", "--inputs", "paper", "--lat0", "0,0.4,0.8", "--lon0", "94", "-o",
+         str(bl_paper.relative_to(ROOT))]  # fmt: skip
+    out_blp, dt_blp = run(a, limit=40)
+    cli.append("`--inputs paper` uses the paper's own inputs (Ashton Table 9's printed Doppler terms, and 23:14 at "
+               "\"23:11\"); it lands on the paper's S33-S35 at 00:11:\n\n" + block(a, out_blp, dt_blp))  # fmt: skip
 
     # --- export and plot
     for fmt in ("geojson", "kml", "csv"):
@@ -249,7 +256,7 @@ def main() -> None:
     print("wrote docs/reproduction.md, docs/cli.md and docs/figures/*.png")
 
 
-def compare_section(doc: dict, wall_s: float) -> str:
+def compare_section(doc: dict, wall_s: float, folder: Path) -> str:
     """The flight hypotheses compared (``mh370nlp compare``), with issue 11's targets."""
     rows = ["## Every flight hypothesis on the joint BTO+BFO fit (`mh370nlp compare problems/modes/*.toml`)\n",
             f"Each mode swept by the multistart NLP from its `[sweep.starts.compare]` box (each start at FL 350, 390 "
@@ -271,7 +278,23 @@ def compare_section(doc: dict, wall_s: float) -> str:
                     f"{m['end_lon_deg']:.2f} | {fe} | {'met' if ok else 'not met'} |")  # fmt: skip
     met = [m["name"] for m in doc["modes"]
            if m["status"] == "ok" and m["bto_rms_us"] <= 29.0 and m["bfo_rms_hz"] <= 5.0]  # fmt: skip
-    rows.append("\nModes that meet both targets: " + (", ".join(met) if met else "none") + ".\n")
+    rows.append("\nBest fits (lowest BIC) that meet both targets: " + (", ".join(met) if met else "none") + ".\n")
+    rows.append("Every optimum of each mode's sweep (one per FL), BTO RMS µs / BFO RMS Hz, and where it crosses the "
+                "7th arc; **bold**: both targets met:\n")  # fmt: skip
+    rows.append("| mode | FL 350 | FL 390 | FL 430 |\n|---|---|---|---|")
+    for m in doc["modes"]:
+        summ = json.loads((folder / m["sweep"]["folder"] / "summary.json").read_text())
+        cells = {}
+        for sol in summ["solutions"]:
+            fl = sol["parameters"]["fl"]
+            a7 = next((h for h in sol["handshakes"] if h["name"] == "arc7"), None)
+            txt = f"{sol['bto_rms_us']:.1f} / {sol['bfo_rms_hz']:.2f}" + (
+                f" ({a7['lat_deg']:.2f}, {a7['lon_deg']:.2f})" if a7 else ""
+            )
+            good = sol["bto_rms_us"] <= 29.0 and sol["bfo_rms_hz"] <= 5.0
+            cells.setdefault(fl, f"**{txt}**" if good else txt)
+        rows.append(f"| {m['name']} | " + " | ".join(cells.get(f, "—") for f in (350.0, 390.0, 430.0)) + " |")
+    rows.append("")
     rows.append("![every mode's best trajectory](figures/comparison.png)\n")
     return "\n".join(rows)
 
