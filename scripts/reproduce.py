@@ -232,7 +232,7 @@ def main() -> None:
                f"{min(s['epsilon_km'] for s in gsum['solutions']):.3f} km; wall time {dt_grid:.0f} s with 2 "
                "workers. Flight levels:\n")  # fmt: skip
     rep.append((grid_dir / "flight_levels.md").read_text())
-    rep.append(compare_section(json.loads((cmp_dir / "comparison.json").read_text()), dt_cmp))
+    rep.append(compare_section(json.loads((cmp_dir / "comparison.json").read_text()), dt_cmp, cmp_dir))
     rep.append("\n## BFO-only latitude (Tas 2015)\n")
     rep.append("| lat0 | lat at 00:11 | lon at 00:11 | v_lat kt at 00:11 | lat at 00:19 |\n|---|---|---|---|---|")
     for r in bld["runs"]:

@@ -3,6 +3,7 @@ box, its tables and density, resume; and the covariance of an optimum against fi
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -208,3 +209,49 @@ def test_covariance_against_finite_differences_on_a_twin(tmp_path):
     assert sampled == pytest.approx(a7["sigma_lat_deg"], rel=0.35)  # 40 draws: the sample's sigma is within ~25 %
     assert a7["sigma_along_km"] > a7["sigma_across_km"]  # the arcs fix the range, not the position along them
     assert math.isfinite(unc["end_point"]["sigma_along_km"])
+
+
+# ------------------------------------------------------------------------------ executors, interrupts
+def _answer(s: dict) -> tuple:
+    region = s["region"][0]
+    fls = tuple((r["fl"], r["nlp_status"], round(r["nlp_epsilon_km"] or -1.0, 6)) for r in s["flight_levels"]["small"])
+    pts = tuple(sorted(_key(p["parameters"]) for p in region["points"]))
+    return pts, fls, round(s["arc7_density"]["median_lat_deg"], 9)
+
+
+def test_a_pool_and_dask_give_the_same_answer(runs):
+    toml, folder, pipe, _ = runs
+    pool = run_pipeline(toml, folder / "pool", jobs=2, quiet=True)
+    assert pool.backend != "in-process" and len({r["worker"] for r in pool.records}) == 2
+    assert _answer(pool.summary) == _answer(pipe.summary)
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        dask = run_pipeline(toml, folder / "dask", dask=cl.scheduler_address, quiet=True)
+    assert dask.backend.startswith("Dask")
+    assert _answer(dask.summary) == _answer(pipe.summary)
+
+
+def test_ctrl_c_keeps_what_finished_and_a_rerun_resumes(runs):
+    from mh370nlp.search.multistart import SweepInterrupted
+    from mh370nlp.search.pipeline import run_task
+
+    toml, folder, pipe, _ = runs
+    calls = {"solve": 0}
+
+    def interrupt_at_the_third_solve(task: dict) -> dict:
+        if task["kind"] == "solve":
+            calls["solve"] += 1
+            if calls["solve"] == 3:
+                raise KeyboardInterrupt
+        return run_task(task)
+
+    out = folder / "interrupted"
+    with pytest.raises(SweepInterrupted) as exc:
+        run_pipeline(toml, out, jobs=1, quiet=True, task=interrupt_at_the_third_solve)
+    kept = exc.value.result
+    assert kept.summary["interrupted"] and 0 < kept.ran
+    done = [json.loads(ln) for ln in (out / "runs.jsonl").read_text().splitlines()]
+    assert sum(r.get("stage") in ("polish", "profile") for r in done) == 2  # the two solves before the third
+    again = run_pipeline(toml, out, jobs=1, quiet=True)
+    assert not again.summary["interrupted"] and again.skipped >= len(done)
+    assert _answer(again.summary) == _answer(pipe.summary)
