@@ -109,8 +109,8 @@ def main() -> None:
                 stages.setdefault(s, []).append(v)
     print("\npipeline stages (medians): tasks, points, summed task CPU s")
     for s, vs in stages.items():
-        med = {k: statistics.median(v[k] for v in vs) for k in ("tasks", "points", "cpu_time_s")}
-        print(f"  {s:10s} {med['tasks']:5.0f} {med['points']:7.0f} {med['cpu_time_s']:8.2f}")
+        sm = {k: statistics.median(v[k] for v in vs) for k in ("tasks", "points", "cpu_time_s")}
+        print(f"  {s:10s} {sm['tasks']:5.0f} {sm['points']:7.0f} {sm['cpu_time_s']:8.2f}")
     if not a.pipeline_only:
         ok = med["ratio_wall"] <= 0.2 and med["pipeline_wall_s"] < 60 and med["coverage"] >= 0.95
         ok &= med["pipeline_best_km"] <= med["grid_best_km"] + 1e-6

@@ -339,7 +339,7 @@ class GridResult:
     def solutions(self, problem: Problem, weather, threshold_km: float = 25.0, limit: int | None = None) -> list:
         """Full :class:`~mh370nlp.solution.Solution` objects of the consistent points, best first.
 
-        One :class:`~mh370nlp.nlp.solver.Solver` per FL (``fl_fixed``); each point is the NLP's own forward
+        One :class:`~mh370nlp.nlp.solver.Solver` for all (built once); each point is the NLP's own forward
         simulation (:meth:`Solver.evaluate`) with status ``"grid-evaluation"`` (handshakes, exact fuel error, end
         point E, epsilon without winds).  ``limit`` keeps the best ``limit`` points."""
         from ..nlp.solver import Solver
@@ -349,18 +349,17 @@ class GridResult:
         idx = idx[np.argsort(self.epsilon_km[idx], kind="stable")]
         if limit is not None:
             idx = idx[: max(int(limit), 0)]
-        solvers: dict = {}
-        out = []
+        out: list = []
+        if idx.size == 0:
+            return out
+        # one NLP for every point: a forward evaluation flies the point's own FL (a fixed FL is only a bound)
+        first = float(self.fl[idx[0]])
+        solver = Solver(problem, weather, fl_fixed=None if problem.bounds["fl"].free else first)
+        names = tuple(o.name for o in solver.setup.bto_observations)
+        if names != tuple(self.arc_names):
+            raise Mh370Error(f"the problem fits {names}, the grid was evaluated at {tuple(self.arc_names)}")
         for i in idx:
             params = np.array([getattr(self, k)[i] for k in AXIS_NAMES], dtype=float)
-            key = float(params[3]) if not problem.bounds["fl"].free else None
-            solver = solvers.get(key)
-            if solver is None:
-                solver = Solver(problem, weather, fl_fixed=key)
-                names = tuple(o.name for o in solver.setup.bto_observations)
-                if names != tuple(self.arc_names):
-                    raise Mh370Error(f"the problem fits {names}, the grid was evaluated at {tuple(self.arc_names)}")
-                solvers[key] = solver
             out.append(solver.evaluate(params, status="grid-evaluation"))
         return out
 
