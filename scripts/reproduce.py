@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "out" / "reproduce"
 FIG = ROOT / "docs" / "figures"
 EXE = [sys.executable, "-m", "mh370nlp"]
-KEPT_SECTIONS = ("pleter2016",)  # sections of docs/reproduction.md other scripts write
+KEPT_SECTIONS = ("pleter2016", "calibration-cv")  # sections of docs/reproduction.md other scripts write
 
 
 def run(args: list[str], *, check: bool = True, limit: int | None = 60) -> tuple[str, float]:

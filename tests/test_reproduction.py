@@ -4,6 +4,7 @@ published fuel errors, the fuel error's sign and base, and the glide that ends a
 from __future__ import annotations
 
 import csv
+import re
 
 import numpy as np
 import pytest
@@ -65,6 +66,37 @@ def test_fuel_error_sign_and_base():
 
 
 # ---------------------------------------------------------------------------------------- the glide
+def test_a_glide_polar_of_its_own():
+    """[glide] cd0, k2: the best-glide descent flies that polar (the aircraft's may be an effective one)."""
+    from dataclasses import replace
+
+    from mh370nlp.nlp.solver import flight_model
+
+    base = replace(load_problem(PLETER), glide_descent="best-glide", fuel_constraint="off")
+    own = replace(base, glide_polar=(0.013, 0.047))
+    assert flight_model(base).glide_aircraft is base.aircraft
+    assert flight_model(own).glide_aircraft.best_glide_ratio() == pytest.approx(1 / (2 * (0.013 * 0.047) ** 0.5))
+    p = [12.0, 188.0, 0.84, 390.0]
+    a = Solver(base, fl_fixed=390.0).evaluate(p).end_point
+    b = Solver(own, fl_fixed=390.0).evaluate(p).end_point
+    ga, gb = base.aircraft, flight_model(own).glide_aircraft
+    # the sink rate is TAS / (L/D) and the best-glide TAS goes as 1 / sqrt(C_L*): the duration scales with both
+    expect = gb.best_glide_ratio() / ga.best_glide_ratio() * (gb.best_glide_cl() / ga.best_glide_cl()) ** 0.5
+    assert b["glide_duration_s"] / a["glide_duration_s"] == pytest.approx(expect, rel=0.05)
+    assert b["alt_ft"] == a["alt_ft"] == 0.0
+
+
+def test_the_glide_polar_is_given_whole(tmp_path, capsys):
+    text = PLETER.read_text().replace("duration_min = 9.0 ", "cd0 = 0.013\nduration_min = 9.0 ", 1)
+    assert "cd0 = 0.013\nduration_min" in text  # [glide] cd0 without its k2
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace('path = "../data/', f'path = "{ROOT}/data/'))
+    out = tmp_path / "x.json"
+    assert main(["solve", str(bad), "-q", "-o", str(out)]) == 2
+    err = _one_error_line(capsys.readouterr().err)
+    assert "glide.k2" in err and "both cd0 and k2" in err and not out.exists()
+
+
 @pytest.mark.parametrize("descent", ["paper", "best-glide"])
 def test_glide_ends_at_the_sea(descent):
     from dataclasses import replace
@@ -77,7 +109,7 @@ def test_glide_ends_at_the_sea(descent):
     if descent == "paper":
         assert e["glide_duration_s"] == pytest.approx(540.0)
     else:  # best glide: sink TAS / (L/D)max, about 20: some 20-25 min from FL390
-        ld = problem.aircraft.best_glide_ratio()
+        ld = problem.aircraft.best_glide_ratio()  # no [glide] polar: the aircraft's
         assert 18.0 < ld < 23.0
         assert 900.0 < e["glide_duration_s"] < 2000.0
         # the distance flown in the air over the height lost is the glide ratio (winds add or take some)
@@ -158,7 +190,8 @@ def test_calibrate_recovers_a_known_aircraft(tmp_path, capsys):
     coefficients (0.013, 0.047) through the command line, and the written problem carries them."""
     from dataclasses import replace
 
-    problem = replace(load_problem(PLETER), aircraft=replace(load_problem(PLETER).aircraft, cd0=0.013, k2=0.047))
+    paper = {"cd0": 0.013, "k2": 0.047, "ff_mass_kg_h_per_kg": 0.004923, "density_temperature": "isa"}
+    problem = replace(load_problem(PLETER), aircraft=replace(load_problem(PLETER).aircraft, **paper))
     params = [[7.1667, 191.0, 0.87, 380.0], [10.8333, 189.0, 0.84, 340.0], [12.6667, 187.0, 0.87, 430.0],
               [13.4167, 187.0, 0.86, 400.0], [14.9167, 186.0, 0.86, 410.0]]  # fmt: skip
     probe = _rows_csv(tmp_path / "probe.csv", params, [0.0] * len(params))
@@ -166,7 +199,9 @@ def test_calibrate_recovers_a_known_aircraft(tmp_path, capsys):
     errors = truth.fuel_error_s([0.016, 0.038])
     assert np.all(np.isfinite(errors))
     src = tmp_path / "p.toml"
-    src.write_text(PLETER.read_text().replace('path = "../data/', f'path = "{ROOT}/data/'))
+    text = PLETER.read_text().replace('path = "../data/', f'path = "{ROOT}/data/')
+    text = re.sub(r"^ff_mass_kg_h_per_kg = \S+", "ff_mass_kg_h_per_kg = 0.004923", text, flags=re.M)
+    src.write_text(re.sub(r'^density_temperature = "real"', 'density_temperature = "isa"', text, flags=re.M))
     out = tmp_path / "sub" / "calibrated.toml"
     assert main(["calibrate", str(src), "--against", str(_rows_csv(tmp_path / "t.csv", params, errors)),
                  "--fit", "cd0,k2", "-o", str(out)]) == 0  # fmt: skip

@@ -293,6 +293,18 @@ class Glide(Table):
         "sink TAS/(L/D)max, however long it takes"
     )  # fmt: skip
     duration_min: number("min", "the paper descent: t7 to the sea at point E", gt=0.0, le=60.0) = 9.0
+    cd0: (
+        number(
+            "-",
+            "C_D0 of the best-glide descent's drag polar (default: [aircraft] cd0; give it with k2 when the "
+            "aircraft's polar is an effective one, calibrated to fuel burn)",
+            gt=0.0,
+            le=0.5,
+        )
+        | None
+    ) = None
+    k2: number("-", "K2 of the best-glide descent's drag polar (default: [aircraft] k2)", gt=0.0,
+               le=1.0) | None = None  # fmt: skip
     locus_turn_rates_deg_s: list[TurnRate] = Field(
         [round(-1.5 + 0.25 * i, 3) for i in range(13)],
         description="turn rates of the glides of the end-point locus E* [deg/s]",
@@ -479,6 +491,10 @@ class ProblemFile(Table):
                         f"({format_clock(eph.t_max_s)})", "glide.duration_min")  # fmt: skip
 
     def _check_modes(self) -> None:
+        g = self.glide
+        if (g.cd0 is None) != (g.k2 is None):
+            raise fault("give the glide's drag polar whole: both cd0 and k2, or neither",
+                        "glide.k2" if g.k2 is None else "glide.cd0")  # fmt: skip
         c, par = self.cruise, self.parameters
         if c.waypoint is not None and c.navigation != "great-circle":
             raise fault(f'a waypoint needs navigation = "great-circle", not {c.navigation!r}', "cruise.waypoint")

@@ -108,6 +108,7 @@ class Problem:
     glide_duration_s: float
     glide_locus_turn_rates_deg_s: tuple[float, ...]
     glide_descent: str
+    glide_polar: tuple[float, float] | None  # (C_D0, K2) of the best-glide descent; None: the aircraft's
     aircraft: Aircraft
     bookkeeping: FuelBookkeeping
     bounds: dict[str, Bound]
@@ -317,6 +318,7 @@ def load_problem(path: str | Path) -> Problem:
         glide_duration_s=60.0 * f.glide.duration_min,
         glide_locus_turn_rates_deg_s=tuple(f.glide.locus_turn_rates_deg_s),
         glide_descent=f.glide.descent,
+        glide_polar=None if f.glide.cd0 is None else (f.glide.cd0, f.glide.k2),
         aircraft=Aircraft(**f.aircraft.model_dump()),
         bookkeeping=FuelBookkeeping(
             t_takeoff_s=parse_utc(f.fuel.takeoff_utc),

@@ -50,7 +50,7 @@ however long it takes).  Either way the end point E is where the descent reaches
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ..core import ops
 from ..core.constants import DEG, FT_M, G0_M_S2, KT_M_S
@@ -82,6 +82,7 @@ class FlightModel:
     bookkeeping: FuelBookkeeping = FuelBookkeeping()
     glide_descent: str = "paper"  # "paper" | "best-glide"
     glide_duration_s: float = 540.0  # the "paper" descent reaches the sea this long after fuel exhaustion
+    glide_polar: tuple[float, float] | None = None  # (C_D0, K2) of the best-glide descent; None: the aircraft's
     navigation: str = "constant-track"
     waypoint: bool = False  # great-circle: direct to a waypoint (wp_lat_deg, wp_lon_deg) instead of a course
     speed_change: bool = False
@@ -265,9 +266,17 @@ class FlightModel:
         hc = ops.fmax(h, 0.0)
         tas = self.glide_tas_m_s(g, q)
         u, v, _ = weather.uvt(t_s, isa_pressure_hpa_from_fl(hc / (100.0 * FT_M)), lat, lon)
-        dh = -sink if self.glide_descent == "paper" else -tas / self.aircraft.best_glide_ratio()
+        dh = -sink if self.glide_descent == "paper" else -tas / self.glide_aircraft.best_glide_ratio()
         return tas * ops.sin(heading * DEG) + u, tas * ops.cos(heading * DEG) + v, dh
 
     def glide_tas_m_s(self, g, q):
         """The best-glide true airspeed at the descent's height (ISA density)."""
-        return self.aircraft.glide_tas_m_s(q[2], isa_density_kg_m3(ops.fmax(g[2], 0.0)))
+        return self.glide_aircraft.glide_tas_m_s(q[2], isa_density_kg_m3(ops.fmax(g[2], 0.0)))
+
+    @property
+    def glide_aircraft(self) -> Aircraft:
+        """The aircraft as it glides: its own drag polar, or ``glide_polar`` when one is given (a polar calibrated
+        to fuel burn is an effective one, not the aerodynamic polar of the glide)."""
+        if self.glide_polar is None:
+            return self.aircraft
+        return replace(self.aircraft, cd0=self.glide_polar[0], k2=self.glide_polar[1])

@@ -44,6 +44,7 @@ def flight_model(problem: Problem) -> FlightModel:
         bookkeeping=problem.bookkeeping,
         glide_descent=problem.glide_descent,
         glide_duration_s=problem.glide_duration_s,
+        glide_polar=problem.glide_polar,
         navigation=problem.navigation,
         waypoint=problem.waypoint is not None,
         speed_change=problem.speed_change,
