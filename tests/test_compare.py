@@ -164,7 +164,7 @@ def test_free_parameters_of_the_mode_problems():
     assert k("constant-track") == (["ttt_min", "tk_deg", "mach", "bfo_bias_hz"], 4)
     # the exhaustion time is free, the fuel's exhaustion at it an equality
     assert k("constant-track-exhaustion-free") == (["ttt_min", "tk_deg", "mach", "t_ex_s", "bfo_bias_hz"], 4)
-    assert k("great-circle-waypoint") == (["ttt_min", "mach", "wp_lat_deg", "wp_lon_deg", "bfo_bias_hz"], 5)
+    assert k("great-circle-waypoint") == (["ttt_min", "mach", "wp_lon_deg", "bfo_bias_hz"], 4)  # wp_lat held
     p = load_problem(MODES / "great-circle.toml")
     assert compare.free_parameters(p, (350.0, 390.0)) == ["ttt_min", "tk_deg", "mach", "fl", "bfo_bias_hz"]
 
