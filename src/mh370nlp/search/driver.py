@@ -138,8 +138,9 @@ class _Pending:
 
 
 class _Loop:
-    def __init__(self, executor, tasks, fn, emit, timeout_s, retries, log, noun, capacity=None):
+    def __init__(self, executor, tasks, fn, emit, timeout_s, retries, log, noun, capacity=None, signals=None):
         self.ex, self.fn, self.emit, self.log, self.noun = executor, fn, emit, log, noun
+        self.signals = signals or Signals()
         self.timeout_s, self.retries = float(timeout_s), int(retries)
         self.pending = _Pending(Attempt(t) for t in tasks)
         self.inflight: dict[Any, Attempt] = {}
@@ -148,9 +149,11 @@ class _Loop:
 
     def run(self) -> None:
         while self.pending or self.inflight:
+            self.signals.check()
             self.fill()
             for o in self.ex.wait(list(self.inflight), self.poll_s()):
                 self.handle(o)
+            self.signals.check()
             if not self.ex.enforces_timeouts:
                 self.expire()
 
@@ -228,11 +231,13 @@ def drive(
     log: Callable[[str], None],
     noun: str = "task",
     capacity: int | None = None,
+    signals: Signals | None = None,
 ) -> None:
     """Run every task on ``executor``; ``emit(attempt, result)`` once per task with its final result (the tasks it
     returns are run too).  Raises
-    :class:`StopRun` (from a task or the executor) and ``KeyboardInterrupt`` (Ctrl-C, SIGTERM) as they come."""
-    _Loop(executor, tasks, fn, emit, timeout_s, retries, log, noun, capacity).run()
+    :class:`StopRun` (from a task or the executor) and ``KeyboardInterrupt`` (Ctrl-C, SIGTERM) as they come
+    (a signal deferred to ``signals`` at the loop's next turn)."""
+    _Loop(executor, tasks, fn, emit, timeout_s, retries, log, noun, capacity, signals).run()
 
 
 # ------------------------------------------------------------------------------- progress, signals
@@ -274,21 +279,41 @@ class Progress:
         self.bar.close()
 
 
+class Signals:
+    """The signal that asked the run to stop, when it is deferred to the driver's loop (:func:`interrupts`)."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def check(self) -> None:
+        """Raise the deferred signal (a safe point: between the executor's calls)."""
+        if self.signum is not None:
+            raise KeyboardInterrupt() if self.signum == signal.SIGINT else Terminated(self.signum)
+
+
 @contextmanager
-def sigterm_interrupts() -> Iterator[None]:
-    """Within the block, SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) in the main thread."""
+def interrupts(defer: bool) -> Iterator[Signals]:
+    """Within the block, SIGTERM is handled like Ctrl-C (:class:`Terminated`, a KeyboardInterrupt) in the main
+    thread.  With ``defer`` both only record the signal, and the driver's loop raises it at its next turn (at
+    most a second later): a KeyboardInterrupt raised anywhere else could land inside the worker pool's own
+    bookkeeping and leave its locks held.  A second signal while one waits raises at once."""
+    sig = Signals()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield sig
         return
 
     def handler(signum, frame):
-        raise Terminated(signum)
+        if defer and sig.signum is None:
+            sig.signum = signum
+            return
+        raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {s: signal.signal(s, handler) for s in ((signal.SIGINT, signal.SIGTERM) if defer else (signal.SIGTERM,))}
     try:
-        yield
+        yield sig
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 # ------------------------------------------------------------------------------------ the stage
@@ -387,13 +412,14 @@ def run_stage(
 
     completed = closed = False
     try:
-        with streams.writing(), sigterm_interrupts():
+        with streams.writing(), interrupts(getattr(executor, "defers_signals", False)) as signals:
             try:
                 first = f"{len(stage.tasks)} {stage.noun}s" if stage.follow is None else f"{stage.name}"
                 say(f"{first}, {run.skipped} finished before: running {len(todo)} on {executor.name} into "
                     f"{streams.folder}")  # fmt: skip
                 drive(executor, todo, stage.fn, emit, timeout_s=stage.timeout_s, retries=stage.retries, log=say,
-                      noun=stage.noun, capacity=executor.workers if stage.one_per_worker else None)  # fmt: skip
+                      noun=stage.noun, capacity=executor.workers if stage.one_per_worker else None,
+                      signals=signals)  # fmt: skip
                 completed = True
             except KeyboardInterrupt as exc:
                 run.signum = getattr(exc, "signum", signal.SIGINT)

@@ -41,6 +41,7 @@ class InProcess:
     capacity = 1
     workers = 1
     enforces_timeouts = True  # nothing to enforce: a task runs to its end before the driver sees it
+    defers_signals = False  # a task runs in the main thread: Ctrl-C must interrupt it where it is
     name = "in-process"
 
     def __init__(self):
@@ -93,6 +94,7 @@ def exit_with_parent(parent_pid: int) -> None:
 class LocalPool:
     """``jobs`` local worker processes (a ``pebble.ProcessPool``; ``context``: spawn or forkserver)."""
 
+    defers_signals = True  # a signal waits for the driver's loop: never inside the pool's bookkeeping
     enforces_timeouts = True
 
     def __init__(self, jobs: int, context: str = "spawn"):
@@ -187,6 +189,7 @@ def probe_scheduler(address: str, timeout_s: float) -> None:
 class DaskCluster:
     """A running dask.distributed cluster (a scheduler address or a ``distributed.Client``)."""
 
+    defers_signals = True
     enforces_timeouts = False
 
     def __init__(self, target: Any, *, connect_timeout_s: float = DASK_CONNECT_TIMEOUT_S):
