@@ -255,3 +255,18 @@ def test_ctrl_c_keeps_what_finished_and_a_rerun_resumes(runs):
     again = run_pipeline(toml, out, jobs=1, quiet=True)
     assert not again.summary["interrupted"] and again.skipped >= len(done)
     assert _answer(again.summary) == _answer(pipe.summary)
+
+
+@pytest.mark.parametrize("mode", ["great-circle-waypoint", "constant-track-exhaustion-free"])
+def test_a_hypothesis_the_screen_cannot_fly_is_one_line(tmp_path, capsys, mode):
+    """The pipeline and the grid fly (TTT, TK, speed, FL) to exhaustion at t7: other hypotheses are pointed at
+    --method nlp in one line, exit 2, nothing written."""
+    from mh370nlp.cli.main import main
+
+    for method in ("pipeline", "grid"):
+        out = tmp_path / method
+        assert main(["sweep", str(ROOT / "problems" / "modes" / f"{mode}.toml"), "-o", str(out), "--method", method,
+                     "-q"]) == 2  # fmt: skip
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("mh370nlp: error:") and "--method nlp" in err[0], err
+        assert not out.exists()

@@ -64,6 +64,9 @@ def run_grid(
         raise Mh370Error(f"--method grid: the grid method (mh370nlp.search.grid) is not available ({exc})") from None
     if not isinstance(problem, Problem):
         problem = load_problem(problem)
+    from .grid import check_grid_hypothesis
+
+    check_grid_hypothesis(problem, "the grid method")
     sw = sweep_settings(problem)
     threshold_km = float(sw.threshold_km if threshold_km is None else threshold_km)
     boxes = _boxes(problem, boxes)

@@ -38,6 +38,7 @@ from .driver import Stage, run_stage
 from .executors import executor_factory, is_in_process
 from .fingerprint import open_inputs, setup_id
 from .flow import Flow
+from .grid import check_grid_hypothesis
 from .multistart import SweepInterrupted, SweepStopped, problem_overrides
 from .screen import integrator_spec
 from .starts import sweep_problem, sweep_settings
@@ -77,12 +78,19 @@ def box_grids(problem: Problem, region: Iterable[str]) -> dict[str, BoxGrid]:
             have = ", ".join(problem.search) or "none"
             raise Mh370Error(f"--box {b}: no search box {b!r} in [search] (have: {have})")
         axes = {("speed" if k == problem.speed_key else k): a for k, a in problem.search[b].items()}
-        out[b] = BoxGrid.from_axes(b, axes, problem.fl)
+        out[b] = _grid(f"search.{b}", axes, problem.fl)
     for b, axes in sw.screen.items():
-        out[b] = BoxGrid.from_axes(b, axes, problem.fl)
+        out[b] = _grid(f"sweep.screen.{b}", axes, problem.fl)
     if not out:
         raise Mh370Error(f"{problem.path}: nothing to search: no [search] box and no [sweep.screen] box")
     return out
+
+
+def _grid(where: str, axes, fl: float) -> BoxGrid:
+    try:
+        return BoxGrid.from_axes(where.split(".")[-1], axes, fl)
+    except ValueError as exc:
+        raise Mh370Error(f"[{where}]: {exc}") from None
 
 
 def screen_spec(problem: Problem, grids: dict[str, BoxGrid]) -> dict[str, float]:
@@ -121,6 +129,7 @@ def run_pipeline(
     t_start = time.perf_counter()
     if not isinstance(problem, Problem):
         problem = load_problem(problem)
+    check_grid_hypothesis(problem, "the pipeline's screen")
     sw = sweep_settings(problem)
     if threshold_km is not None:
         problem = replace(problem, sweep=replace(sw, threshold_km=float(threshold_km)))
