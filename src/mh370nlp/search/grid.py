@@ -63,17 +63,6 @@ _ARRAYS = ("ttt_min", "tk_deg", "speed", "fl", "epsilon_km", "d_km", "fuel_t7_kg
 _PER_POINT = _ARRAYS[4:]  # what the evaluator returns per trajectory
 
 
-def check_grid_hypothesis(problem: Problem, what: str) -> None:
-    """The vectorised forward model flies (TTT, TK, speed, FL) to fuel exhaustion at t7: a one-line error for a
-    hypothesis with more parameters (a speed change, a waypoint) or another exhaustion time."""
-    extra = [problem.param_key(k) for k in problem.param_names if k not in PARAMS]
-    if not extra and problem.exhaustion == "t7":
-        return
-    why = f"the parameters {', '.join(extra)}" if extra else f"fuel exhaustion {problem.exhaustion!r}"
-    raise Mh370Error(f"{problem.path}: {what} flies TTT, TK, the speed and FL to fuel exhaustion at t7, not {why}: "
-                     "use --method nlp (the multistart NLP from [sweep.starts]) or mh370nlp compare")  # fmt: skip
-
-
 # ----------------------------------------------------------------------------------------- weather
 class _ChunkWeather:
     """The weather as :class:`FlightModel` sees it while one chunk is integrated.

@@ -11,7 +11,7 @@ from ..core.errors import Mh370Error, ProblemFileError
 from ..inputs.problem import PARAMS, Problem, load_problem
 from ..results.io import json_safe
 from .fingerprint import open_inputs, setup_id
-from .starts import start_id, sweep_problem, sweep_settings
+from .starts import check_grid_hypothesis, start_id, sweep_problem, sweep_settings
 from .status import OK, SOLVER_FAILED
 from .store import FolderLock
 from .summary import SweepResult, build_summary, weather_info, write_outputs
@@ -64,8 +64,6 @@ def run_grid(
         raise Mh370Error(f"--method grid: the grid method (mh370nlp.search.grid) is not available ({exc})") from None
     if not isinstance(problem, Problem):
         problem = load_problem(problem)
-    from .grid import check_grid_hypothesis
-
     check_grid_hypothesis(problem, "the grid method")
     sw = sweep_settings(problem)
     threshold_km = float(sw.threshold_km if threshold_km is None else threshold_km)

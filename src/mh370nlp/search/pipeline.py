@@ -38,10 +38,9 @@ from .driver import Stage, run_stage
 from .executors import executor_factory, is_in_process
 from .fingerprint import open_inputs, setup_id
 from .flow import Flow
-from .grid import check_grid_hypothesis
 from .multistart import SweepInterrupted, SweepStopped, problem_overrides
 from .screen import integrator_spec
-from .starts import sweep_problem, sweep_settings
+from .starts import check_grid_hypothesis, sweep_problem, sweep_settings
 from .store import FolderLock, Streams
 from .summary import SweepResult
 from .worker import remember_weather

@@ -35,6 +35,17 @@ def sweep_settings(problem: Problem) -> SweepSettings:
     return problem.sweep
 
 
+def check_grid_hypothesis(problem: Problem, what: str) -> None:
+    """The vectorised forward model flies (TTT, TK, speed, FL) to fuel exhaustion at t7: a one-line error for a
+    hypothesis with more parameters (a speed change, a waypoint) or another exhaustion time."""
+    extra = [problem.param_key(k) for k in problem.param_names if k not in PARAMS]
+    if not extra and problem.exhaustion == "t7":
+        return
+    why = f"the parameters {', '.join(extra)}" if extra else f"fuel exhaustion {problem.exhaustion!r}"
+    raise Mh370Error(f"{problem.path}: {what} flies TTT, TK, the speed and FL to fuel exhaustion at t7, not {why}: "
+                     "use --method nlp (the multistart NLP from [sweep.starts]) or mh370nlp compare")  # fmt: skip
+
+
 def sweep_problem(problem: Problem) -> Problem:
     """The problem as the sweep solves it: ``sweep.bounds`` over ``[parameters]``, FL fixed per start."""
     bounds = dict(problem.bounds)
