@@ -20,11 +20,11 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from docsections import write_section  # scripts/docsections.py
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE7 = ROOT / "data" / "raw" / "pleter-2016-jnav" / "table7_odd_solutions.csv"
 DOC = ROOT / "docs" / "reproduction.md"
-BEGIN, END = "<!-- pleter2016:begin -->", "<!-- pleter2016:end -->"
 ARCS = range(2, 8)
 
 
@@ -237,13 +237,7 @@ def section() -> str:
 
 
 def write(text: str) -> None:
-    doc = DOC.read_text() if DOC.exists() else ""
-    block = f"{BEGIN}\n{text}\n{END}"
-    if BEGIN in doc and END in doc:
-        doc = doc[: doc.index(BEGIN)] + block + doc[doc.index(END) + len(END) :]
-    else:
-        doc = doc.rstrip("\n") + "\n\n" + block + "\n"
-    DOC.write_text(doc)
+    write_section(DOC, "pleter2016", text)
 
 
 if __name__ == "__main__":

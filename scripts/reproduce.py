@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+from docsections import section  # scripts/docsections.py
+
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "out" / "reproduce"
 FIG = ROOT / "docs" / "figures"
@@ -242,10 +244,10 @@ def main() -> None:
                    f"{a19['lat_deg']:.2f} |")  # fmt: skip
     rep.append("\n![BFO-only latitude](figures/bfo_latitude.png)\n")
     old = (ROOT / "docs" / "reproduction.md").read_text() if (ROOT / "docs" / "reproduction.md").exists() else ""
-    for name in KEPT_SECTIONS:  # written by their own scripts (scripts/pleter2016.py, mh370nlp compare)
-        b, e = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
-        if b in old and e in old:
-            rep.append(old[old.index(b) : old.index(e) + len(e)] + "\n")
+    for name in KEPT_SECTIONS:  # written by their own scripts (scripts/pleter2016.py, calibration_cv.py)
+        kept = section(old, name)
+        if kept is not None:
+            rep.append(kept + "\n")
     (ROOT / "docs" / "reproduction.md").write_text("\n".join(rep) + "\n")
     header = ("# Command-line reference\n\nEvery example below was run by `make reproduce` "
               "(`scripts/reproduce.py`); the output is real, long output is cut in the middle. User errors print one "
