@@ -10,20 +10,14 @@ import sys
 from ..core.errors import Mh370Error, SolveError
 from ..plot import plot_comparison, require_plot_extra, save
 from ..results.io import remove_stale_output
-from .options import integer
+from .options import add_run_options, run_option_parts
 
 # the terminal's table leaves out what the name of a mode already says (comparison.md has every column)
 TERMINAL_OMITS = ("navigation", "speed", "fuel_exhaustion", "end_lat_deg", "end_lon_deg", "fuel_exhaustion_utc")
 
 
 def _resume_command(args) -> str:
-    parts = ["mh370nlp", "compare", *args.problems, "-o", args.output]
-    if args.jobs is not None:
-        parts += ["-j", str(args.jobs)]
-    if args.dask:
-        parts += ["--dask", args.dask]
-    if args.weather:
-        parts += ["--weather", args.weather]
+    parts = ["mh370nlp", "compare", *args.problems, "-o", args.output, *run_option_parts(args)]
     return " ".join(shlex.quote(p) for p in parts)
 
 
@@ -105,19 +99,7 @@ def add_compare_parser(sub) -> None:
     )
     s.add_argument("problems", nargs="+", metavar="PROBLEM", help="problem files (TOML), e.g. problems/modes/*.toml")
     s.add_argument("-o", "--output", required=True, help="output folder: a sweep folder per mode, comparison.*")
-    s.add_argument(
-        "-j",
-        "--jobs",
-        type=integer(1, 1024),
-        default=None,
-        help="local worker processes per sweep, 1-1024 (default: the number of CPUs; 1 runs in this process)",
-    )
-    s.add_argument("--dask", metavar="ADDRESS", default=None, help="run the starts on this dask.distributed "
-                   "scheduler (e.g. tcp://host:8786)")  # fmt: skip
-    s.add_argument("--weather", default=None, help="weather file (NetCDF/GRIB) for every problem; default "
-                   "$MH370NLP_WEATHER, then each problem's weather.path")  # fmt: skip
-    s.add_argument("--retry-failed", action="store_true", help="also re-run the starts that failed for good in an "
-                   "earlier run into the same folder")  # fmt: skip
+    add_run_options(s, "starts")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress and no table (warnings still on stderr)")
     s.set_defaults(func=cmd_compare)
 

@@ -100,3 +100,34 @@ def numbers(lo: float, hi: float):
 
     parse.__name__ = "numbers"
     return parse
+
+
+def add_run_options(s: argparse.ArgumentParser, what: str) -> None:
+    """``-j``, ``--dask``, ``--weather`` and ``--retry-failed`` of the commands that run sweeps (``what``: what
+    their workers run, for the help)."""
+    s.add_argument(
+        "-j",
+        "--jobs",
+        type=integer(1, 1024),
+        default=None,
+        help="local worker processes, 1-1024 (default: the number of CPUs; 1 runs in this process)",
+    )
+    s.add_argument("--dask", metavar="ADDRESS", default=None,
+                   help=f"run the {what} on this dask.distributed scheduler (e.g. tcp://host:8786)")  # fmt: skip
+    s.add_argument("--weather", default=None, help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, "
+                   "then each problem's weather.path")  # fmt: skip
+    s.add_argument("--retry-failed", action="store_true",
+                   help=f"also re-run the {what} that failed for good (solver-failed, outside-weather, infeasible, "
+                   "error); a plain re-run re-runs those that timed out or whose worker died")  # fmt: skip
+
+
+def run_option_parts(args) -> list[str]:
+    """The ``-j``, ``--dask`` and ``--weather`` of ``args``, as a resume command repeats them."""
+    parts = []
+    if args.jobs is not None:
+        parts += ["-j", str(args.jobs)]
+    if args.dask:
+        parts += ["--dask", args.dask]
+    if args.weather:
+        parts += ["--weather", args.weather]
+    return parts

@@ -7,7 +7,7 @@ import signal
 import sys
 
 from ..core.errors import Mh370Error, SolveError
-from .options import integer, number
+from .options import add_run_options, number, run_option_parts
 
 EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130; SIGTERM: 143
 
@@ -16,14 +16,9 @@ def _resume_command(args) -> str:
     parts = ["mh370nlp", "sweep", args.problem, "-o", args.output]
     if args.method != "pipeline":
         parts += ["--method", args.method]
-    if args.jobs is not None:
-        parts += ["-j", str(args.jobs)]
-    if args.dask:
-        parts += ["--dask", args.dask]
+    parts += run_option_parts(args)
     if args.box:
         parts += ["--box", *args.box]
-    if args.weather:
-        parts += ["--weather", args.weather]
     if args.threshold_km is not None:
         parts += ["--threshold-km", f"{args.threshold_km:g}"]
     if args.fuel:
@@ -122,19 +117,7 @@ def add_sweep_parser(sub) -> None:
     )
     s.add_argument("problem", help="problem file (TOML), e.g. problems/pleter2016.toml")
     s.add_argument("-o", "--output", required=True, help="output folder (runs.jsonl, summary.json, tables)")
-    s.add_argument(
-        "-j",
-        "--jobs",
-        type=integer(1, 1024),
-        default=None,
-        help="local worker processes, 1-1024 (default: the number of CPUs; 1 runs in this process)",
-    )
-    s.add_argument(
-        "--dask",
-        metavar="ADDRESS",
-        default=None,
-        help="submit the starts to this dask.distributed scheduler (e.g. tcp://host:8786)",
-    )
+    add_run_options(s, "tasks")
     s.add_argument(
         "--box",
         nargs="+",
@@ -142,11 +125,6 @@ def add_sweep_parser(sub) -> None:
         metavar="NAME",
         help="the region boxes (default: sweep.region); with --method nlp the start boxes (default: sweep.boxes); "
         "with --method grid the [search] boxes",
-    )
-    s.add_argument(
-        "--weather",
-        default=None,
-        help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, then the problem's weather.path",
     )
     s.add_argument(
         "--threshold-km",
@@ -164,12 +142,6 @@ def add_sweep_parser(sub) -> None:
     s.add_argument("--fuel", choices=("hard", "soft", "off"), default=None, help="fuel exhaustion at t7")
     s.add_argument(
         "--objective", choices=("arc-distance", "bto", "bto+bfo"), default=None, help="least-squares objective"
-    )
-    s.add_argument(
-        "--retry-failed",
-        action="store_true",
-        help="also re-run the tasks that failed for good (solver-failed, outside-weather, infeasible, error); a "
-        "plain re-run re-runs those that timed out or whose worker died",
     )
     s.add_argument(
         "-q", "--quiet", action="store_true", help="no progress bar and no report (warnings still go to stderr)"

@@ -182,7 +182,7 @@ class Solver:
         return self.nlp.build_time_s
 
     # ------------------------------------------------------------------------------------ solve
-    def _hold_fixed(self, st: dict) -> None:
+    def hold_fixed(self, st: dict) -> None:
         """A parameter held fixed (FL by default) is a decision variable with equal bounds at its start: another
         fixed value is just other bounds, the same graph and the same IPOPT instance (no rebuild)."""
         bounds = dict(self.nlp.bounds)
@@ -234,7 +234,7 @@ class Solver:
     def solve(self, start: dict | str | None = None, *, raise_on_failure: bool = False) -> Solution:
         """Fit from ``start``.  A failed solve returns a Solution with ``success=False`` (or raises)."""
         st = parse_start(start, self.problem)
-        self._hold_fixed(st)
+        self.hold_fixed(st)
         why = self.fuel_fault(st)
         if why is not None:
             raise SolveError(why)

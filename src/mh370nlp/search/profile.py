@@ -36,11 +36,6 @@ def _nlp_result_dict(res) -> dict:
             "start": {k: float(v) for k, v in res.start.items()}, "bfo_bias_hz": float(res.bfo_bias_hz)}  # fmt: skip
 
 
-def _hold(solver, fl: float) -> None:
-    """The solver's FL held at ``fl`` (only bounds: the same graph and IPOPT instance)."""
-    solver.nlp.bounds = {**solver.nlp.bounds, "fl": (float(fl), float(fl))}
-
-
 def solve_task(task: dict) -> dict:
     """A polish or a profile step: IPOPT from the start, at the start's FL (the document of the optimum is
     :func:`document_task`, so that the next FL's solve need not wait for it).  A hard fuel constraint that
@@ -54,7 +49,7 @@ def solve_task(task: dict) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             solver = solver_for(task, problem, params["fl"])
-            _hold(solver, params["fl"])
+            solver.hold_fixed(params)  # the start's FL: only bounds, the same graph and IPOPT instance
             why = solver.fuel_fault(params)
             if why is None:
                 res = solver.nlp.solve({k: params[k] for k in solver.model.param_names})
@@ -93,7 +88,7 @@ def document_task(task: dict) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             solver = solver_for(task, problem, res.params[3])
-            _hold(solver, res.params[3])
+            solver.hold_fixed(solver.model.named(list(res.params)))
             sol = solver.solution(res)
         rec.update(record_of(sol, problem))
         if rec["status"] == SOLVER_FAILED and any(s in str(rec.get("ipopt_status")) for s in IPOPT_INFEASIBLE):
