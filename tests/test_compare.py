@@ -118,6 +118,36 @@ def test_compare_writes_a_valid_ranked_comparison(small):
 
 
 @pytest.mark.slow
+def test_constant_cas_at_a_held_fl_is_constant_mach(small, tmp_path):
+    """At a fixed pressure altitude the CAS fixes the impact pressure and so the Mach: a CAS mode's sweep (summary,
+    tables and comparison in cas_kt) must land on the Mach mode's optimum."""
+    files, out, _ = small
+    axes = (
+        ("0.70, upper = 0.90, start = 0.84", "200.0, upper = 330.0, start = 250.0"),
+        ("0.80, upper = 0.88, step = 0.02", "240.0, upper = 260.0, step = 10.0"),
+        ("0.84, upper = 0.84, step = 0.01", "250.0, upper = 250.0, step = 1.0"),
+    )  # parameters, box, start
+    changes = [('speed = "mach"', 'speed = "cas"')]
+    changes += [(f"mach = {{ lower = {a} }}", f"cas_kt = {{ lower = {b} }}") for a, b in axes]
+    cas = mode_file(tmp_path, "constant-track", name="constant-track-cas", changes=changes)
+    assert main(["compare", str(cas), "-o", str(tmp_path / "out"), "-j", "1", "-q"]) == 0
+    doc = read_document(tmp_path / "out" / "comparison.json", (COMPARISON_KIND,))
+    validate(doc)
+    (m,) = doc["modes"]
+    assert m["status"] == "ok" and m["speed"] == "cas"
+    assert m["free_parameters"] == ["ttt_min", "tk_deg", "cas_kt", "bfo_bias_hz"]
+    ref = next(x for x in read_document(out / "comparison.json", (COMPARISON_KIND,))["modes"]
+               if x["name"] == "constant-track")  # fmt: skip
+    p, q = m["solution"]["parameters"], ref["solution"]["parameters"]
+    assert p["ttt_min"] == pytest.approx(q["ttt_min"], abs=1e-3) and p["tk_deg"] == pytest.approx(q["tk_deg"], abs=1e-3)
+    assert m["chi2"] == pytest.approx(ref["chi2"], rel=1e-4)
+    machs = {round(h["mach"], 4) for h in m["solution"]["handshakes"] if h["phase"] == "cruise"}
+    assert machs == {round(q["mach"], 4)}
+    summary = json.loads((tmp_path / "out" / m["sweep"]["folder"] / "summary.json").read_text())
+    assert summary["clusters"][0]["parameters"]["cas_kt"] == pytest.approx(p["cas_kt"], abs=0.5)
+
+
+@pytest.mark.slow
 def test_compare_tables_and_map(small):
     _, out, _ = small
     doc = json.loads((out / "comparison.json").read_text())

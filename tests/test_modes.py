@@ -1,8 +1,8 @@
 """Every flight hypothesis against independent computations (issue 11, item 6).
 
-For each problem of ``problems/modes/`` (the five lateral modes, the direct-to-waypoint variant and fuel exhaustion
-``"free"``): (1) the NLP's trajectory at the handshakes against scipy's ``solve_ivp`` (DOP853) of the model's rates;
-(2) a twin experiment: BTOs and BFOs synthesised in that mode, the truth recovered from a perturbed start.  Speed
+For each problem of ``problems/modes/`` (the five lateral modes at constant Mach and at constant TAS, the
+direct-to-waypoint variant and fuel exhaustion ``"free"``): (1) the NLP's trajectory at the handshakes against
+scipy's ``solve_ivp`` (DOP853) of the model's rates; (2) a twin experiment: BTOs and BFOs synthesised in that mode, the truth recovered from a perturbed start.  Speed
 modes (TAS, CAS, a speed change) against ``solve_ivp`` too; (3) the great circle of ``great-circle`` against pyproj's
 WGS-84 geodesic over 5000 km; (4) WMM2010 declinations against the model's published test values, the route's
 interpolant against the model, and the citation in the solution.
@@ -52,11 +52,16 @@ TRUTH = {
     "constant-magnetic-heading": {"ttt_min": 11.0, "tk_deg": 190.0, "speed": 0.825},
     "constant-magnetic-track": {"ttt_min": 11.0, "tk_deg": 190.0, "speed": 0.825},
 }  # fmt: skip
+# ... and the same lateral modes at constant TAS (the speed in kt)
+TRUTH.update({f"{name}-tas": {"ttt_min": 11.0, "tk_deg": TRUTH[name]["tk_deg"], "speed": 475.0}
+              for name in ("constant-track", "great-circle", "constant-heading", "constant-magnetic-heading",
+                           "constant-magnetic-track")})  # fmt: skip
 PERTURBATION = {"ttt_min": 3.0, "tk_deg": 4.0, "speed": 0.025, "wp_lon_deg": -1.5}
+SPEED_PERTURBATION = {"mach": 0.025, "tas_kt": 12.0}  # the start's speed offset, and 1/5 of it the tolerance
 
 
 def test_every_mode_file_has_a_truth():
-    assert len(FILES) == 7 and set(FILES) == set(TRUTH)
+    assert len(FILES) == 12 and set(FILES) == set(TRUTH)
     navigations = {load_problem(MODES / f"{n}.toml").navigation for n in FILES}
     assert navigations == set(NAVIGATIONS)
 
@@ -171,7 +176,8 @@ def twin(request, grid, tmp_path_factory) -> Twin:
         truth["speed"] = brentq(fuel_left_t, 0.75, 0.90, xtol=1e-12)
     path = synthesise(forward, [truth[k] for k in names], t_ex, tmp_path_factory.mktemp(name) / "synthetic.csv")
     solver = Solver(replace(prob, handshakes_path=path), grid)
-    start = {k: truth[k] + (0.0 if k in wp_held or not prob.bounds[k].free else PERTURBATION.get(k, 0.0))
+    offsets = {**PERTURBATION, "speed": SPEED_PERTURBATION[prob.speed_key]}
+    start = {k: truth[k] + (0.0 if k in wp_held or not prob.bounds[k].free else offsets.get(k, 0.0))
              for k in names}  # fmt: skip
     sol = solver.solve(start)
     return Twin(name, solver, sol, truth, t_ex)
@@ -184,7 +190,7 @@ def test_twin_recovers_the_truth(twin):
     assert sol.epsilon_km < 0.1
     assert sol.bto_rms_us < 1.0 and sol.bfo_rms_hz < 0.1  # the data are the model's, exactly
     assert abs(p["ttt_min"] - truth["ttt_min"]) < 0.5
-    assert abs(p["mach"] - truth["speed"]) < 0.005
+    assert abs(p[prob.speed_key] - truth["speed"]) < SPEED_PERTURBATION[prob.speed_key] / 5.0
     assert abs(p["bfo_bias_hz"] - prob.bfo_bias_hz) < 0.5
     if prob.waypoint is None:
         assert abs(p["tk_unwrapped_deg"] - truth["tk_deg"]) < 0.2

@@ -47,3 +47,13 @@ T_RADAR_S = 18 * 3600.0 + 22 * 60.0  # last military radar fix 18:22:00
 RADAR_FIX_LAT_DEG = 6.0 + 36.0 / 60.0 + 15.0 / 3600.0  # its position, N6 36' 15" (METHOD.md section 6), deg N
 RADAR_FIX_LON_DEG = 96.0 + 33.0 / 60.0 + 14.0 / 3600.0  # E96 33' 14", deg E
 T7_S = 86400.0 + 19 * 60.0 + 29.416  # 00:19:29.416, the 7th arc (fuel exhaustion)
+
+# --- the cruise speed's decision variable, by cruise.speed (its key in [parameters] and in every result document)
+SPEED_PARAM_KEYS = {"mach": "mach", "tas": "tas_kt", "cas": "cas_kt"}
+SPEED2_PARAM_KEYS = {"mach": "mach2", "tas": "tas2_kt", "cas": "cas2_kt"}  # ... after a speed change
+SPEED_KEYS = tuple(SPEED_PARAM_KEYS.values())
+
+
+def speed_key_of(parameters: dict) -> str:
+    """The speed key (``mach``, ``tas_kt`` or ``cas_kt``) of a result's parameters; ``mach`` when none is there."""
+    return next((k for k in SPEED_KEYS if k in parameters), "mach")

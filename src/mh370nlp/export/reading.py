@@ -11,11 +11,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ..core.constants import FT_M
+from ..core.constants import FT_M, SPEED_KEYS, speed_key_of
 from ..results.documents import BFOLAT_KIND, SOLUTION_KIND, SWEEP_KIND, ResultInput
 
 SHORT_KINDS = {SOLUTION_KIND: "solution", SWEEP_KIND: "sweep", BFOLAT_KIND: "bfo_latitude"}
-SPEED_KEYS = ("mach", "tas_kt")
 
 
 def lon180(lon: float) -> float:
@@ -55,8 +54,8 @@ def line_coords(points: list[dict[str, Any]], with_alt: bool = True) -> list[lis
 
 
 def speed_key(sol: dict[str, Any]) -> str:
-    """``mach`` or ``tas_kt``: the speed parameter the solution was fitted with."""
-    return "mach" if "mach" in sol.get("parameters", {}) else "tas_kt"
+    """``mach``, ``tas_kt`` or ``cas_kt``: the speed parameter the solution was fitted with."""
+    return speed_key_of(sol.get("parameters", {}))
 
 
 def solution_props(k: int, sol: dict[str, Any]) -> dict[str, Any]:

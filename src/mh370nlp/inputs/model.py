@@ -18,7 +18,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, create_model, model_validator
 
-from ..core.constants import BFO_BIAS_HZ, BTO_BIAS_US, T7_S
+from ..core.constants import BFO_BIAS_HZ, BTO_BIAS_US, SPEED2_PARAM_KEYS, SPEED_PARAM_KEYS, T7_S
 from ..core.timebase import format_clock, parse_utc
 from ..models.aircraft import Aircraft, FuelBookkeeping
 from ..models.satellite import EPHEMERIDES, ephemeris
@@ -60,8 +60,7 @@ EXTRA_PARAMETERS: dict[str, tuple[str, str, dict[str, float]]] = {
     "wp_lon_deg": ("deg", "longitude of the direct-to waypoint (cruise.waypoint), a decision variable",
                    {"ge": -360.0, "le": 360.0}),
 }  # fmt: skip
-SPEED_KEYS = {"mach": "mach", "tas": "tas_kt", "cas": "cas_kt"}  # cruise.speed -> the speed parameter's key
-SPEED2_KEYS = {"mach": "mach2", "tas": "tas2_kt", "cas": "cas2_kt"}  # ... and after a speed change
+SPEED_KEYS, SPEED2_KEYS = SPEED_PARAM_KEYS, SPEED2_PARAM_KEYS  # cruise.speed -> the speed parameter's key
 NAVIGATIONS = ("constant-track", "great-circle", "constant-heading", "constant-magnetic-heading",
                "constant-magnetic-track")  # fmt: skip
 
@@ -169,7 +168,10 @@ class Cruise(Table):
         "initial course tk_deg, or direct to cruise.waypoint), constant-heading (no crosswind correction), "
         "constant-magnetic-heading or constant-magnetic-track (tk_deg magnetic, WMM2010 declination)"
     )  # fmt: skip
-    speed: Literal["mach", "tas", "cas"] = Field("mach", description="held constant: Mach, true or calibrated airspeed")
+    speed: Literal["mach", "tas", "cas"] = Field(
+        "mach",
+        description="held constant: Mach, true or calibrated airspeed (at a held FL a constant CAS is a constant Mach)",
+    )
     speed_change: bool = Field(False, description="the speed changes once, at parameters.speed_change_min")
     waypoint: Waypoint | None = Field(None, description="great-circle direct to this waypoint (its start when "
                                       "parameters.wp_lat_deg/wp_lon_deg make it a decision variable)")  # fmt: skip
@@ -326,6 +328,7 @@ ClusterTol = create_model(
     tk_deg=(number("deg", "TK tolerance", gt=0.0, le=90.0), 0.25),
     mach=(number("-", "Mach tolerance", gt=0.0, le=0.1), 0.003),
     tas_kt=(number("kt", "TAS tolerance (default: the number of mach's)", gt=0.0, le=50.0) | None, None),
+    cas_kt=(number("kt", "CAS tolerance (default: the number of mach's)", gt=0.0, le=50.0) | None, None),
     fl=(number("FL", "FL tolerance", gt=0.0, le=100.0), 1.0),
 )
 
@@ -340,6 +343,7 @@ ScreenSteps = create_model(
     tk_deg=(number("deg", "TK spacing", gt=0.0, le=360.0) | None, None),
     mach=(number("-", "Mach spacing", gt=0.0, le=1.0) | None, None),
     tas_kt=(number("kt", "TAS spacing", gt=0.0, le=700.0) | None, None),
+    cas_kt=(number("kt", "CAS spacing", gt=0.0, le=500.0) | None, None),
     fl=(number("FL", "FL spacing", gt=0.0, le=500.0) | None, None),
 )
 

@@ -260,7 +260,7 @@ def _sweep_settings(f: ProblemFile, search: dict[str, dict[str, Axis]]) -> Sweep
     if not starts:  # no start grid given: start from every point of the search boxes
         starts = {box: {("speed" if k == key else k): a for k, a in axes.items()} for box, axes in search.items()}
     tol = sw.cluster_tol
-    speed_tol = tol.tas_kt if key == "tas_kt" and tol.tas_kt is not None else tol.mach
+    speed_tol = tol.mach if key == "mach" or getattr(tol, key) is None else getattr(tol, key)
     bounds = {("speed" if k == key else k): _bound(getattr(sw.bounds, k)) for k in ("ttt_min", "tk_deg", key, "fl")
               if getattr(sw.bounds, k) is not None}  # fmt: skip
     st = sw.screen_steps

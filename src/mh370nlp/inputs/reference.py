@@ -121,9 +121,9 @@ def reference_markdown() -> str:
     ]  # fmt: skip
     for section in ("start", "turn", "cruise", "observations", "fuel", "glide"):
         out += _table(schema, defs[section.capitalize()], f"[{section}]")
-    par = ["`[parameters]`: one table `{ lower, upper, free = true, start }` per decision variable (`mach` or "
-           "`tas_kt` as `cruise.speed` says; `fl` defaults to `cruise.fl` held fixed). `start` defaults to the middle "
-           "of the bounds; `lower <= start <= upper`.", "",
+    par = ["`[parameters]`: one table `{ lower, upper, free = true, start }` per decision variable (`mach`, "
+           "`tas_kt` or `cas_kt` as `cruise.speed` says; `fl` defaults to `cruise.fl` held fixed). `start` defaults "
+           "to the middle of the bounds; `lower <= start <= upper`.", "",
            "| key | range of lower, upper, start | meaning |", "|---|---|---|"]  # fmt: skip
     for key in PARAMETERS:
         node = defs[f"Bound_{key}"]["properties"]["lower"]

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.constants import speed_key_of
 from ..inputs.problem import PARAMS, Problem
 from . import density as dens
 from . import region
@@ -572,5 +573,5 @@ def _optimum(record: dict) -> dict[str, float] | None:
     if not record.get("success") or not record.get("optimum"):
         return None
     o = record["optimum"]
-    speed = next(o[k] for k in ("mach", "tas_kt") if k in o)
+    speed = o[speed_key_of(o)]
     return {"ttt_min": o["ttt_min"], "tk_deg": o["tk_unwrapped_deg"], "speed": speed, "fl": o["fl"]}

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.constants import T7_S
+from ..core.constants import SPEED_KEYS, T7_S
 from ..inputs.problem import PARAMS
 from ..results.documents import write_document
 from ..results.io import atomic_write_text, json_safe
@@ -336,7 +336,7 @@ def format_pipeline_report(summary: dict[str, Any], *, top: int = 10) -> str:
     if ow:
         lines += ["", f"outside the weather: {ow['message']}"]
     for b, rows in (summary.get("flight_levels") or {}).items():
-        key = next((k for k in rows[0] if k.startswith("nlp_") and k.endswith(("mach", "tas_kt"))), "nlp_speed") \
+        key = next((k for k in rows[0] if k.startswith("nlp_") and k.endswith(SPEED_KEYS)), "nlp_speed") \
             if rows else "nlp_speed"  # fmt: skip
         cols = [
             "fl",

@@ -22,6 +22,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..core.constants import SPEED_KEYS, speed_key_of
 from ..nlp.report import BELOW_GRID
 from ..results.io import atomic_write_text
 
@@ -36,6 +37,7 @@ _DECIMALS = {
     "tk_deg": 3,
     "mach": 4,
     "tas_kt": 1,
+    "cas_kt": 1,
     "fl": 1,
     "fuel_error_pct": 2,
     "fuel_error_s": 0,
@@ -57,11 +59,8 @@ def consistent_solutions(solutions: Iterable[dict[str, Any]], threshold_km: floa
 
 
 def speed_key(solutions: Sequence[dict[str, Any]]) -> str:
-    """``mach`` or ``tas_kt``: the speed parameter of these solutions."""
-    for s in solutions:
-        if "tas_kt" in s["parameters"] and "mach" not in s["parameters"]:
-            return "tas_kt"
-    return "mach"
+    """``mach``, ``tas_kt`` or ``cas_kt``: the speed parameter of these solutions."""
+    return next((speed_key_of(s["parameters"]) for s in solutions), "mach")
 
 
 def fitted_handshakes(solutions: Sequence[dict[str, Any]]) -> list[str]:
@@ -125,7 +124,7 @@ def solution_row(sol: dict[str, Any], columns: Sequence[str]) -> dict[str, Any]:
     for c in columns:
         if c in ("epsilon_km", "epsilon_no_wind_km", "bto_rms_us", "bfo_rms_hz"):
             v = sol.get(c)
-        elif c in ("ttt_min", "tk_deg", "mach", "tas_kt", "fl", "bfo_bias_hz"):
+        elif c in ("ttt_min", "tk_deg", *SPEED_KEYS, "fl", "bfo_bias_hz"):
             v = p.get(c)
         elif c in ("fuel_error_pct", "fuel_error_s"):
             v = fuel.get(c)
@@ -396,7 +395,7 @@ def endpoints_geojson(solutions: Iterable[dict[str, Any]], threshold_km: float, 
         )
         for rank, (s, pt) in enumerate(zip(sols, spread["points"], strict=True), start=1):
             p = s["parameters"]
-            sk = "mach" if "mach" in p else "tas_kt"
+            sk = speed_key_of(p)
             features.append(
                 {
                     "type": "Feature",
