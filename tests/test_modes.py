@@ -2,10 +2,10 @@
 
 For each problem of ``problems/modes/`` (the five lateral modes at constant Mach and at constant TAS, the
 direct-to-waypoint variant and fuel exhaustion ``"free"``): (1) the NLP's trajectory at the handshakes against
-scipy's ``solve_ivp`` (DOP853) of the model's rates; (2) a twin experiment: BTOs and BFOs synthesised in that mode, the truth recovered from a perturbed start.  Speed
-modes (TAS, CAS, a speed change) against ``solve_ivp`` too; (3) the great circle of ``great-circle`` against pyproj's
-WGS-84 geodesic over 5000 km; (4) WMM2010 declinations against the model's published test values, the route's
-interpolant against the model, and the citation in the solution.
+scipy's ``solve_ivp`` (DOP853) of the model's rates; (2) a twin experiment: BTOs and BFOs synthesised in that mode,
+the truth recovered from a perturbed start.  Speed modes (TAS, CAS, a speed change) against ``solve_ivp`` too; (3)
+the great circle of ``great-circle`` against pyproj's WGS-84 geodesic over 5000 km; (4) WMM2010 declinations against
+the model's published test values, the route's interpolant against the model, and the citation in the solution.
 """
 
 from __future__ import annotations
