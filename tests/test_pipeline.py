@@ -208,7 +208,17 @@ def test_covariance_against_finite_differences_on_a_twin(tmp_path):
     a7 = unc["arc7_crossing"]
     assert sampled == pytest.approx(a7["sigma_lat_deg"], rel=0.35)  # 40 draws: the sample's sigma is within ~25 %
     assert a7["sigma_along_km"] > a7["sigma_across_km"]  # the arcs fix the range, not the position along them
-    assert math.isfinite(unc["end_point"]["sigma_along_km"])
+    # E: the chain rule through the state at exhaustion against central differences of whole forward flights
+    AE = np.zeros((2, len(free)))
+    for j, i in enumerate(free):
+        e = np.zeros_like(q)
+        e[i] = steps[i]
+        ends = [Trajectory(nlp, nlp.evaluate(v[:4], v[4])).glide.end for v in (q + e, q - e)]
+        AE[:, j] = [(ends[0][k] - ends[1][k]) / (2 * steps[i]) for k in (1, 0)]  # (lon, lat)
+    sig_e = np.sqrt(np.diag(AE @ C @ AE.T))
+    ep = unc["end_point"]
+    assert (ep["sigma_lon_deg"], ep["sigma_lat_deg"]) == pytest.approx(tuple(sig_e), rel=0.02)
+    assert math.isfinite(ep["sigma_along_km"])
 
 
 # ------------------------------------------------------------------------------ executors, interrupts

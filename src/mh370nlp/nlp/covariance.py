@@ -23,9 +23,9 @@ The covariance
 The mapping
     To the 7th-arc crossing (the position at t7, descending if the fuel ran out before): ``J_7 C J_7^T`` (its
     Jacobian from the same function), in km east/north, then along and across the 7th arc (the arc's normal is
-    the gradient of the arc distance).  To E: the end point of the descent to the sea is differentiated by
-    central differences of the forward model (:meth:`TrajectoryNLP.evaluate` and its
-    :class:`~mh370nlp.nlp.trajectory.Trajectory`) with respect to the free parameters.
+    the gradient of the arc distance).  To E: the end point of the descent to the sea, by the chain rule
+    through the state at fuel exhaustion (its Jacobian from the same function; the descent from it by central
+    differences of :meth:`TrajectoryNLP.glide`).
     All linear: 1-sigma of a Gaussian approximation, valid while the trajectory's response is linear over
     that spread.
 """
@@ -43,7 +43,6 @@ import numpy as np
 from ..models import bto, geodesy
 from ..models.atmosphere import fl_to_m
 from .objective import Observation, Residuals
-from .trajectory import Trajectory
 from .transcription import IPOPT_SUCCESS, TrajectoryNLP
 
 LIKELIHOOD_KIND = {"arc-distance": "bto", "bto": "bto", "bto+bfo": "bto+bfo"}
@@ -176,14 +175,18 @@ def along_across(cov_lonlat: np.ndarray, lat_deg: float, normal: np.ndarray, h_m
     }
 
 
-def end_point_jacobian(nlp: TrajectoryNLP, q: np.ndarray, columns) -> np.ndarray:
-    """d(E lon, E lat) / dq (2 x len(q), the ``columns`` filled): central differences of the forward model and
-    its descent to the sea (:class:`~mh370nlp.nlp.trajectory.Trajectory`)."""
+def end_point_jacobian(nlp: TrajectoryNLP, q: np.ndarray, columns, x_ex: np.ndarray, J_x_ex: np.ndarray) -> np.ndarray:
+    """d(E lon, E lat) / dq (2 x len(q), the ``columns`` filled) by the chain rule: E is the descent to the sea
+    from the state at fuel exhaustion ``x_ex``, which moves with q as ``J_x_ex`` (AD through the powered flight,
+    :func:`sensitivity_function`); the descent alone is differentiated, by central differences along each
+    column's direction (q and x_ex moved together)."""
     names = variable_names(nlp)
     npar = nlp.layout.np
+    x_ex, J_x_ex = np.asarray(x_ex, dtype=float).ravel(), np.asarray(J_x_ex, dtype=float)
 
-    def end(v) -> np.ndarray:
-        e = Trajectory(nlp, nlp.evaluate(v[:npar], float(v[npar]))).glide.end
+    def end(dq) -> np.ndarray:
+        v = q + dq
+        e = nlp.glide(x_ex + J_x_ex @ dq, v[:npar], float(v[npar])).end
         return np.array([e[1], e[0]])
 
     jac = np.zeros((2, len(q)))
@@ -194,7 +197,7 @@ def end_point_jacobian(nlp: TrajectoryNLP, q: np.ndarray, columns) -> np.ndarray
         scale = abs(q[i]) if k in ("speed", "speed2") and abs(q[i]) > 5.0 else _SCALES.get(k, 1.0)
         e = np.zeros(len(q))
         e[i] = _FD_STEP * scale
-        jac[:, i] = (end(q + e) - end(q - e)) / (2 * e[i])
+        jac[:, i] = (end(e) - end(-e)) / (2 * e[i])
     return jac
 
 
@@ -232,7 +235,7 @@ def uncertainty_section(traj, problem, arc7=None) -> dict[str, Any] | None:
     A7 = J7[[1, 0]][:, free]  # (lon, lat) rows
     cov7 = A7 @ C @ A7.T
     n7 = arc_normal(obs.time_s, obs.bto_us, float(pos7[0]), float(pos7[1]), h7, eph, bias_us)
-    AE = end_point_jacobian(nlp, q, free)[:, free]
+    AE = end_point_jacobian(nlp, q, free, x_ex, Jx)[:, free]
     covE = AE @ C @ AE.T
     e = traj.glide.end
     nE = arc_normal(obs.time_s, obs.bto_us, float(e[0]), float(e[1]), 0.0, eph, bias_us)

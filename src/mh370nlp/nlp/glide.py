@@ -38,8 +38,6 @@ def glide_to_sea(G, nsub: int, descent: str, g0, q, t0: float, t_sea: float | No
     """Integrate ``G`` (``nsub`` RK4 steps per call) from ``g0`` at ``t0`` to the sea.
 
     ``descent`` is ``"paper"`` (the sea at ``t_sea``) or ``"best-glide"`` (where h crosses 0, within ``max_s``)."""
-    from scipy.optimize import brentq  # here, not at the top: scipy.optimize costs every process 0.45 s to import
-
     q = np.asarray(q, dtype=float)
 
     def advance(g, t, dt):
@@ -63,6 +61,8 @@ def glide_to_sea(G, nsub: int, descent: str, g0, q, t0: float, t_sea: float | No
         if g_next[2] > 0.0:
             g, t = g_next, t + interval_s
         else:  # the last, partial interval: where the descent reaches h = 0
+            from scipy.optimize import brentq  # here: scipy.optimize costs every process 0.45 s to import
+
             dt = brentq(lambda d, g0_=g, t0_=t: advance(g0_, t0_, d)[2], 0.0, interval_s, xtol=1e-3)
             g, t = advance(g, t, dt), t + dt
             g[2] = 0.0
