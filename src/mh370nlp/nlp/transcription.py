@@ -64,9 +64,11 @@ class TranscriptionOptions:
     mu_oracle: str = SolverDefaults.model_fields["mu_oracle"].default
     # The weather is piecewise linear: an optimum on a cell face is a kink, where IPOPT's dual infeasibility
     # stalls (about 3e-4 at pleter2016's FL 360 optimum, the parameters settled to 1e-7) and tol is never met.
-    # Five iterations in a row within acceptable_tol end it "Solved_To_Acceptable_Level" (a success).
+    # Five iterations in a row within acceptable_tol end it "Solved_To_Acceptable_Level" (a success).  The
+    # constraints (shooting defects, the hard fuel) must then hold to acceptable_constr_viol_tol, not IPOPT's 1e-2.
     acceptable_tol: float = 1e-3
     acceptable_iter: int = 5
+    acceptable_constr_viol_tol: float = 1e-6
     print_level: int = 0
     linear_solver: str = "mumps"
     map_mode: str = "serial"  # "serial" | "thread"
@@ -323,6 +325,7 @@ class TrajectoryNLP:
             "ipopt.tol": self.opt.tol,
             "ipopt.acceptable_tol": self.opt.acceptable_tol,
             "ipopt.acceptable_iter": self.opt.acceptable_iter,
+            "ipopt.acceptable_constr_viol_tol": self.opt.acceptable_constr_viol_tol,
             "ipopt.mu_strategy": self.opt.mu_strategy,
             "ipopt.mu_oracle": self.opt.mu_oracle,
             "ipopt.hessian_approximation": self.opt.hessian,

@@ -49,7 +49,10 @@ from .worker import remember_weather
 PIPELINE_MAX_ITER = 60
 # The barrier oracle of its solves: from a basin's coarse best point (discovery box, pleter2016) loqo took 7
 # iterations where the quality function took 27 (182 line-search trials); from a neighbour's optimum the same.
-PIPELINE_IPOPT = {"mu_oracle": "loqo"}
+# And its stop: the first iterate within IPOPT's acceptable_tol (1e-3, the constraints met to 1e-6) ends a solve.
+# On pleter2016's 10 pipeline solves that took 79 iterations instead of 106; the optima moved by 3e-4 min of TTT,
+# 1e-4 deg of TK and 5e-9 of Mach at most (docs/performance.md).
+PIPELINE_IPOPT = {"mu_oracle": "loqo", "acceptable_iter": 1}
 RUNS_FILE = "runs.jsonl"
 RESULTS_FILE = "results.jsonl"
 RECORD_DEFAULTS = {"epsilon_km": None, "wall_time_s": None, "worker": None, "error": None}
