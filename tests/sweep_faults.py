@@ -111,3 +111,15 @@ def main(argv: list[str]) -> int:
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv[1:]))
+
+
+def weather_view(weather: dict) -> tuple:
+    """(in a local worker) whether xarray was imported, and the digest and one lookup of the weather grid a
+    task naming ``weather`` (path, sha256) finds in the worker's cache."""
+    from types import SimpleNamespace
+
+    from mh370nlp.search.worker import weather_for
+
+    problem = SimpleNamespace(weather_method="linear", weather_out_of_domain="clamp")
+    grid = weather_for({"inputs": {"weather": weather}}, problem)
+    return "xarray" in sys.modules, grid.sha256, [float(v) for v in grid.uvt(70000.0, 250.0, -20.0, 90.0)]

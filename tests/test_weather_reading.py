@@ -213,3 +213,32 @@ def test_open_from_eight_threads_gives_identical_grids(grid):
         assert g.sha256 == grid.sha256 and g.notes == grid.notes
         for name in ("times_s", "pressures_hpa", "lats_deg", "lons_deg", "u_ms", "v_ms", "t_k"):
             np.testing.assert_array_equal(getattr(g, name), getattr(grid, name))
+
+
+# ---------------------------------------------------------------------------- handed to local workers
+def test_local_workers_get_the_grid_without_reading_it(grid):
+    """The arrays round-trip exactly, and a pool's workers find the main process's grid in their cache
+    (search.worker.worker_weather): no file read, no xarray import."""
+    from mh370nlp.search.executors import LocalPool
+    from mh370nlp.search.worker import worker_weather
+    from mh370nlp.weather.grid import WeatherGrid
+
+    from .sweep_faults import weather_view
+
+    clamp = grid.with_policy("clamp")
+    with worker_weather(clamp) as setup:
+        _, (path,) = setup
+        back = WeatherGrid.load_arrays(path)
+        for k in ("times_s", "pressures_hpa", "lats_deg", "lons_deg", "u_ms", "v_ms", "t_k"):
+            assert np.array_equal(getattr(back, k), getattr(clamp, k))
+        assert (back.path, back.sha256, back.method, back.out_of_domain, back.notes) == (
+            clamp.path, clamp.sha256, clamp.method, clamp.out_of_domain, clamp.notes)  # fmt: skip
+        pool = LocalPool(1, "spawn", setup)
+        try:
+            args = {"path": str(clamp.path), "sha256": clamp.sha256}
+            (out,) = pool.wait([pool.submit(weather_view, args, timeout_s=120.0, key="view")], 120.0)
+        finally:
+            pool.close()
+    xarray_imported, sha, uvt = out.value
+    assert not xarray_imported and sha == clamp.sha256
+    assert uvt == [float(v) for v in clamp.uvt(70000.0, 250.0, -20.0, 90.0)]

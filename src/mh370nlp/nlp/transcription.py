@@ -171,6 +171,7 @@ class TrajectoryNLP:
         self.residual_function = ca.Function("residuals", [w], [r], ["w"], ["r"])
         self._expr = (w, g_path, x_ex, r)
         self.solver = None  # the IPOPT instance, built on the first solve (a forward evaluation needs none)
+        self._variants: dict[str, ca.Function] = {}  # IPOPT instances of the same NLP with another mu_oracle
         self.build_time_s = time.perf_counter() - t_build
 
     def build(self) -> None:
@@ -338,8 +339,21 @@ class TrajectoryNLP:
             opts["hess_lag"] = _gauss_newton_hessian(w, rr, G.numel())
         if self.opt.jacobian == "blocks" and n:
             opts["jac_g"] = self._block_jacobian(w, g)
-        self.solver = ca.nlpsol("mh370", "ipopt", {"x": w, "f": obj, "g": G}, opts)
+        self._nlp = ({"x": w, "f": obj, "g": G}, opts)
+        self.solver = ca.nlpsol("mh370", "ipopt", *self._nlp)
         self._ng = G.numel()
+
+    def ipopt(self, mu_oracle: str | None) -> ca.Function:
+        """The IPOPT instance with barrier oracle ``mu_oracle`` (``None``: the options'): another instance of the
+        same NLP, its graph, Jacobian and Hessian functions shared, built once (about 0.3 s)."""
+        self.build()
+        if mu_oracle is None or mu_oracle == self.opt.mu_oracle:
+            return self.solver
+        if mu_oracle not in self._variants:
+            problem, opts = self._nlp
+            self._variants[mu_oracle] = ca.nlpsol(f"mh370_{mu_oracle.replace('-', '_')}", "ipopt", problem,
+                                                  {**opts, "ipopt.mu_oracle": mu_oracle})  # fmt: skip
+        return self._variants[mu_oracle]
 
     def _block_jacobian(self, w, g) -> ca.Function:
         """The constraint Jacobian assembled from per-interval blocks.
@@ -481,14 +495,15 @@ class TrajectoryNLP:
         return NlpResult(params=np.array(p), t_ex_s=float(t_ex), nodes_x=X, tail_x=XT, descent_x=GD,
                          bfo_bias_hz=float(bias), **kw)  # fmt: skip
 
-    def solve(self, start: dict) -> NlpResult:
-        """Solve from ``start`` (the parameters by name).  Parameters with equal bounds stay fixed."""
-        self.build()
+    def solve(self, start: dict, *, mu_oracle: str | None = None) -> NlpResult:
+        """Solve from ``start`` (the parameters by name).  Parameters with equal bounds stay fixed.  ``mu_oracle``
+        overrides the options' barrier oracle (IPOPT's ``mu_oracle``) for this solve."""
+        solver = self.ipopt(mu_oracle)
         w0, lb, ub = self._start_vector(start)
         t = time.perf_counter()
-        sol = self.solver(x0=w0, lbx=lb, ubx=ub, lbg=np.zeros(self._ng), ubg=np.zeros(self._ng))
+        sol = solver(x0=w0, lbx=lb, ubx=ub, lbg=np.zeros(self._ng), ubg=np.zeros(self._ng))
         wall = time.perf_counter() - t
-        st = self.solver.stats()
+        st = solver.stats()
         status = str(st.get("return_status", "unknown"))
         return self._result(np.array(sol["x"]).ravel(), success=bool(st.get("success", False)) and status in
                             IPOPT_SUCCESS, status=status, iterations=int(st.get("iter_count", -1)), wall_time_s=wall,

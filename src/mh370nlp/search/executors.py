@@ -91,19 +91,30 @@ def exit_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="mh370nlp-parent-watchdog", daemon=True).start()
 
 
+def start_worker(parent_pid: int, setup: tuple[Callable, tuple] | None) -> None:
+    """(worker initializer) :func:`exit_with_parent`, then ``setup = (fn, args)``: ``fn(*args)``, e.g. the main
+    process's weather grid put in the worker's cache, so that no worker reads the file (or imports xarray)."""
+    exit_with_parent(parent_pid)
+    if setup is not None:
+        fn, args = setup
+        fn(*args)
+
+
 class LocalPool:
-    """``jobs`` local worker processes (a ``pebble.ProcessPool``; ``context``: spawn or forkserver)."""
+    """``jobs`` local worker processes (a ``pebble.ProcessPool``; ``context``: spawn or forkserver).  ``setup``:
+    ``(fn, args)`` run in each worker as it starts (:func:`start_worker`)."""
 
     defers_signals = True  # a signal waits for the driver's loop: never inside the pool's bookkeeping
     enforces_timeouts = True
 
-    def __init__(self, jobs: int, context: str = "spawn"):
+    def __init__(self, jobs: int, context: str = "spawn", setup: tuple[Callable, tuple] | None = None):
         import multiprocessing
 
         self.jobs = self.workers = jobs
         self.capacity = 2 * jobs  # queued tasks hide the latency between a result and the next task
         self.ctx = multiprocessing.get_context(context)
         self.name = f"{jobs} {context} worker process{'es' if jobs > 1 else ''}"
+        self.setup = setup
         self.pool = None
 
     def _pool(self):
@@ -112,9 +123,8 @@ class LocalPool:
         if self.pool is not None and not self.pool.active:  # broken (its tasks were failed as lost)
             self._shutdown(cancel=True)
         if self.pool is None:
-            self.pool = ProcessPool(
-                max_workers=self.jobs, context=self.ctx, initializer=exit_with_parent, initargs=(os.getpid(),)
-            )
+            self.pool = ProcessPool(max_workers=self.jobs, context=self.ctx, initializer=start_worker,
+                                    initargs=(os.getpid(), self.setup))  # fmt: skip
         return self.pool
 
     def submit(self, fn: Callable, args: Any, *, timeout_s: float, key: str):
@@ -311,16 +321,18 @@ def _processing_on(dask_scheduler=None, keys=()):
 
 
 # ---------------------------------------------------------------------------------------- choice
-def executor_factory(jobs: int | None, dask: Any, n_tasks: int, mp_context: str = "spawn") -> Callable[[], Any]:
+def executor_factory(jobs: int | None, dask: Any, n_tasks: int, mp_context: str = "spawn",
+                     worker_setup: tuple[Callable, tuple] | None = None) -> Callable[[], Any]:  # fmt: skip
     """What runs the tasks: ``dask`` (an address or a Client), else ``jobs`` local processes (default: the
-    CPUs, at most one per task; 1 runs in this process)."""
+    CPUs, at most one per task; 1 runs in this process), each started with ``worker_setup`` (:class:`LocalPool`;
+    Dask's workers read the files the tasks name)."""
     if dask is not None:
         return lambda: DaskCluster(dask)
     n = jobs or os.cpu_count() or 1
     if n == 1:
         return InProcess
     n = max(1, min(n, n_tasks or 1))
-    return lambda: LocalPool(n, mp_context)
+    return lambda: LocalPool(n, mp_context, worker_setup)
 
 
 def is_in_process(jobs: int | None, dask: Any) -> bool:

@@ -29,7 +29,7 @@ from . import region
 from .basins import MERGED, POLISH, Basin, find_basins, merge_into_regions, start_objective
 from .boxgrid import BoxGrid, split_cells
 from .driver import Task
-from .profile import walk
+from .profile import STAGE_MU_ORACLE, walk
 from .screen import FIELDS, join_parts
 from .starts import start_id
 from .status import SOLVER_FAILED
@@ -407,7 +407,8 @@ class Flow:
     def _solve(self, stage: str, box: str, params: dict[str, float], **fields) -> Task:
         p = {k: float(params[k]) for k in PARAMS}
         sid = start_id(f"pipeline:{box}", p)
-        args = {**self.base, "kind": "solve", "start": {"id": sid, "box": box, "params": p}}
+        args = {**self.base, "kind": "solve", "start": {"id": sid, "box": box, "params": p},
+                "mu_oracle": STAGE_MU_ORACLE[stage]}  # fmt: skip
         key = self.problem.param_key
         return Task(id=sid, args=args, priority=PRIORITY["solve"], fields={"stage": stage, "box": box, "fl": p["fl"],
                     "start": {key(k): v for k, v in p.items()}, **fields})  # fmt: skip

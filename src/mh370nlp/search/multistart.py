@@ -35,7 +35,7 @@ from .starts import Start, start_grid, sweep_problem, sweep_settings
 from .status import ERROR, OK, OUTSIDE_WEATHER, SOLVER_FAILED
 from .store import FolderLock, Streams
 from .summary import SweepResult, build_summary, weather_info, write_outputs
-from .worker import problem_for, remember_weather, solver_for, worker_name
+from .worker import problem_for, remember_weather, solver_for, worker_name, worker_weather
 
 RUNS_FILE = "runs.jsonl"
 SOLUTIONS_FILE = "solutions.jsonl"
@@ -229,10 +229,10 @@ def run_sweep(
         remember_weather(grid)
     show = (not quiet) and (sys.stderr.isatty() if progress is None else progress)
     quiet_log = (lambda msg: None) if quiet and log is None else log
-    with FolderLock(out):
+    with FolderLock(out), worker_weather(grid) as worker_setup:
         streams = Streams(out, setup, records=RUNS_FILE, payloads=SOLUTIONS_FILE, payload_key="solution")
         stage = _stage(problem, starts, _task_base(problem, inputs, setup, in_process), task)
-        make = executor_factory(jobs, dask, len(starts), mp_context)
+        make = executor_factory(jobs, dask, len(starts), mp_context, worker_setup=worker_setup)
         run = run_stage(stage, streams, make, retry_failed=retry_failed, show_progress=show, log=quiet_log)
         summary, records = _summarise(problem, streams, run, starts, grid, inputs, boxes, threshold_km, setup)
         paths = write_outputs(out, summary)

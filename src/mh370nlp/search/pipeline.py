@@ -41,7 +41,7 @@ from .screen import integrator_spec
 from .starts import check_grid_hypothesis, sweep_problem, sweep_settings
 from .store import FolderLock, Streams
 from .summary import SweepResult
-from .worker import remember_weather
+from .worker import remember_weather, worker_weather
 
 # The pipeline's NLP starts near an optimum (a basin's best point, a neighbour's optimum); the solves that
 # converge take 7-40 iterations.  One that has not converged by this many is given up (and the FL profile runs
@@ -169,9 +169,9 @@ def run_pipeline(
     show = (not quiet) and (sys.stderr.isatty() if progress is None else progress)
     quiet_log = (lambda msg: None) if quiet and log is None else log
     out = Path(out_dir)
-    with FolderLock(out):
+    with FolderLock(out), worker_weather(grid_w) as worker_setup:
         streams = Streams(out, setup, records=RUNS_FILE, payloads=RESULTS_FILE, payload_key="result")
-        make = executor_factory(jobs, dask, 1024, mp_context)
+        make = executor_factory(jobs, dask, 1024, mp_context, worker_setup=worker_setup)
         run = run_stage(stage, streams, make, retry_failed=retry_failed, show_progress=show, log=quiet_log)
         summary, paths = write_pipeline_outputs(out, flow, problem=problem, weather=grid_w, inputs=inputs,
                                                 setup=setup, interrupted=run.interrupted,

@@ -29,6 +29,10 @@ from .status import ERROR, INFEASIBLE, OK, OUTSIDE_WEATHER, SOLVER_FAILED
 from .worker import problem_for, solver_for, worker_name
 
 IPOPT_INFEASIBLE = ("Infeasible_Problem_Detected", "Restoration_Failed")
+# IPOPT's barrier oracle per NLP stage (None: the problem's; the pipeline's is loqo, search/pipeline.py).  From a
+# neighbour's optimum the quality function took 43 iterations over pleter2016's 9 FL steps where loqo took 71; from
+# a basin's coarse best point loqo took 5 where it took 26 (a second IPOPT instance per worker: about 0.3 s).
+STAGE_MU_ORACLE = {"polish": None, "profile": "quality-function"}
 _ARRAYS = ("params", "nodes_x", "tail_x", "descent_x")  # the NlpResult fields that are arrays
 
 
@@ -56,7 +60,8 @@ def solve_task(task: dict) -> dict:
             why = solver.fuel_fault(params)
             if why is None:
                 res = solver.nlp.solve(
-                    {k: v for k, v in solver.fuel_start(params).items() if k in solver.model.param_names}
+                    {k: v for k, v in solver.fuel_start(params).items() if k in solver.model.param_names},
+                    mu_oracle=task.get("mu_oracle"),
                 )
         if why is not None:
             rec.update(status=INFEASIBLE, error=why)
@@ -112,7 +117,7 @@ def document_task(task: dict) -> dict:
 
 
 def prepare_task(task: dict) -> dict:
-    """Build what the NLP stages need in this worker before they need it: the solver, its IPOPT instance, the
+    """Build what the NLP stages need in this worker before they need it: the solver, its IPOPT instances, the
     functions of a solution document and of the covariance (a forward evaluation builds them)."""
     from ..nlp.covariance import sensitivity_function
 
@@ -124,7 +129,8 @@ def prepare_task(task: dict) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             solver = solver_for(task, problem, start["fl"])
-            solver.nlp.build()
+            for oracle in STAGE_MU_ORACLE.values():
+                solver.nlp.ipopt(oracle)
             sensitivity_function(solver.nlp)
             solver.evaluate([start[k] for k in solver.model.param_names])
     except Exception as exc:  # a worker that cannot prepare still runs its tasks (and reports their faults)

@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import os
 import socket
+import tempfile
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from typing import Any
 
@@ -58,6 +61,25 @@ def weather_for(task: dict, problem: Problem):
         check_file("weather", w["path"], w["sha256"], grid.sha256)
         _WEATHER[key] = grid
     return grid
+
+
+def preload_weather(path: str) -> None:
+    """(local worker setup) The main process's weather grid from the arrays it saved
+    (:meth:`~mh370nlp.weather.grid.WeatherGrid.save_arrays`): the worker reads no weather file, nor imports
+    xarray (0.35 s), and its tasks find the grid under the sha256 they name."""
+    from ..weather.grid import WeatherGrid
+
+    remember_weather(WeatherGrid.load_arrays(path))
+
+
+@contextmanager
+def worker_weather(grid) -> Iterator[tuple]:
+    """The setup of local workers (:class:`~mh370nlp.search.executors.LocalPool`) that hands them ``grid``:
+    its arrays in a temporary file, removed when the run ends; Dask's workers read the weather file instead."""
+    with tempfile.TemporaryDirectory(prefix="mh370nlp-weather-") as folder:
+        path = os.path.join(folder, "weather.npz")
+        grid.save_arrays(path)
+        yield (preload_weather, (path,))
 
 
 def solver_for(task: dict, problem: Problem, fl: float):

@@ -22,11 +22,10 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
-import xarray as xr
 
 from ..core import ops
 from ..core.errors import WeatherDomainError
@@ -35,6 +34,9 @@ from ..core.timebase import format_utc
 from ..models.atmosphere import isa_pressure_hpa_from_fl
 from .normalise import AXES, normalise
 from .spline import bspline_function
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 METHODS = ("linear", "smooth")
 POLICIES = ("raise", "clamp")
@@ -124,6 +126,23 @@ class WeatherGrid:
         path = Path(path)
         return cls(path=path, sha256=sha256, method=method, out_of_domain=out_of_domain, **normalise(ds, path))
 
+    _FIELDS = ("path", "sha256", "times_s", "pressures_hpa", "lats_deg", "lons_deg", "u_ms", "v_ms", "t_k",
+               "method", "out_of_domain", "notes", "winds_off")  # fmt: skip
+
+    def save_arrays(self, path: str | Path) -> None:
+        """Write the grid's fields (its normalised arrays, not its interpolants) to an ``.npz`` file, for
+        :meth:`load_arrays` in another process: a worker then needs neither the source file nor xarray."""
+        np.savez(path, **{k: np.asarray(getattr(self, k) if k != "path" else str(self.path)) for k in self._FIELDS})
+
+    @classmethod
+    def load_arrays(cls, path: str | Path) -> WeatherGrid:
+        """The grid :meth:`save_arrays` wrote."""
+        with np.load(path, allow_pickle=False) as f:
+            v = {k: f[k] for k in cls._FIELDS}
+        return cls(path=Path(str(v["path"])), sha256=str(v["sha256"]), method=str(v["method"]),
+                   out_of_domain=str(v["out_of_domain"]), notes=tuple(str(n) for n in v["notes"]),
+                   winds_off=bool(v["winds_off"]), **{k: v[k] for k in cls._FIELDS[2:9]})  # fmt: skip
+
     # --- description
 
     @property
@@ -151,6 +170,8 @@ class WeatherGrid:
         """The grid as an :class:`xarray.Dataset`: u, v (m s-1), t (K) on (time, pressure [hPa], latitude,
         longitude), with a ``time_s`` coordinate in s after 2014-03-07T00Z."""
         if "dataset" not in self._cache:
+            import xarray as xr  # here: xarray costs a process 0.35 s to import
+
             epoch = np.datetime64("2014-03-07T00:00:00", "ns")
             times = epoch + np.round(self.times_s * 1e9).astype("int64").astype("timedelta64[ns]")
             dims = AXES

@@ -10,10 +10,12 @@ Every fault raises :class:`~mh370nlp.core.errors.DataFileError` naming the file.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 from ..core.errors import DataFileError
 from ..core.timebase import datetime64_to_seconds, format_utc

@@ -13,12 +13,15 @@ import importlib
 import re
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from ..core.errors import DataFileError
 from .grid import WeatherGrid, check_options
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 _GRIB_SUFFIXES = {".grib", ".grb", ".grib1", ".grib2", ".grb2"}
@@ -119,6 +122,8 @@ def _read_dataset(path: Path) -> xr.Dataset:
         raise DataFileError(path, "no NetCDF engine installed: pip install netCDF4 or h5netcdf")
     engine, kwargs = engines[0]
     try:
+        import xarray as xr  # here: xarray (and pandas) cost a process 0.35 s to import; workers get the grid
+
         with _READ_LOCK, xr.open_dataset(path, engine=engine, backend_kwargs=kwargs) as ds:
             return ds.load()
     except Exception as exc:
