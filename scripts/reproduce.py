@@ -263,9 +263,13 @@ def main() -> None:
 def compare_section(doc: dict, wall_s: float, folder: Path) -> str:
     """The flight hypotheses compared (``mh370nlp compare``), with issue 11's targets."""
     rows = ["## Every flight hypothesis on the joint BTO+BFO fit (`mh370nlp compare problems/modes/*.toml`)\n",
+            "The five lateral modes, each at constant Mach and at constant TAS (`*-tas`), the direct-to-waypoint "
+            "variant and a free fuel-exhaustion time. A constant CAS at a held FL is a constant Mach (the CAS fixes "
+            "the impact pressure at the FL's static pressure, and so the Mach: a test checks the two fits agree), "
+            "so no CAS mode is listed. "
             f"Each mode swept by the multistart NLP from its `[sweep.starts.compare]` box (each start at FL 350, 390 "
             f"and 430), ranked by BIC = χ² + k ln n; {wall_s:.0f} s with 2 workers. Targets: the best mode's BTO RMS "
-            "≤ 29 µs and BFO RMS ≤ 5 Hz on the fitted messages.\n",
+            "≤ 29 µs and BFO RMS ≤ 5 Hz on the fitted messages (the BFOs of arcs 2-6 and the 23:14 call).\n",
             "| rank | mode | FL | ε km | BTO RMS µs | BFO RMS Hz | bias Hz | BIC | ΔBIC | 7th arc (lat, lon) "
             "| E (lat, lon) | fuel error s | targets |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -282,7 +286,17 @@ def compare_section(doc: dict, wall_s: float, folder: Path) -> str:
                     f"{m['end_lon_deg']:.2f} | {fe} | {'met' if ok else 'not met'} |")  # fmt: skip
     met = [m["name"] for m in doc["modes"]
            if m["status"] == "ok" and m["bto_rms_us"] <= 29.0 and m["bfo_rms_hz"] <= 5.0]  # fmt: skip
-    rows.append("\nBest fits (lowest BIC) that meet both targets: " + (", ".join(met) if met else "none") + ".\n")
+    ok_modes = [m for m in doc["modes"] if m["status"] == "ok"]
+    if ok_modes:
+        b = ok_modes[0]
+        hit = b["bto_rms_us"] <= 29.0 and b["bfo_rms_hz"] <= 5.0
+        rows.append(f"\nThe best mode (lowest BIC), {b['name']} at FL {b['solution']['parameters']['fl']:.0f}, "
+                    f"{'meets' if hit else 'does not meet'} both targets: BTO RMS {b['bto_rms_us']:.1f} µs, BFO RMS "
+                    f"{b['bfo_rms_hz']:.2f} Hz; it crosses the 7th arc at {b['arc7_lat_deg']:.2f}, "
+                    f"{b['arc7_lon_deg']:.2f}.")  # fmt: skip
+    rows.append(
+        "\nModes whose best fit (lowest BIC) meets both targets: " + (", ".join(met) if met else "none") + ".\n"
+    )
     rows.append("Every optimum of each mode's sweep (one per FL), BTO RMS µs / BFO RMS Hz, and where it crosses the "
                 "7th arc; **bold**: both targets met:\n")  # fmt: skip
     rows.append("| mode | FL 350 | FL 390 | FL 430 |\n|---|---|---|---|")

@@ -393,7 +393,7 @@ class Solver(Table):
     )  # fmt: skip
     mu_oracle: Literal["quality-function", "loqo", "probing"] = Field(
         "quality-function", description="the adaptive barrier's oracle (IPOPT's mu_oracle); the sweep's pipeline "
-        "uses loqo"
+        "uses loqo for its polishes and the quality function for its FL profile"
     )  # fmt: skip
     max_step_s: number("s", "RK4 step at most", ge=0.1, le=10.0) = 10.0
     steps_per_interval: integer("RK4 steps per shooting interval", ge=1, le=200) = 20
