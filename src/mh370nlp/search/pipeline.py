@@ -47,11 +47,12 @@ from .worker import remember_weather, worker_weather
 # converge take 7-40 iterations.  One that has not converged by this many is given up (and the FL profile runs
 # it once more from the best grid point at its FL) instead of running [solver] max_iter (200).
 PIPELINE_MAX_ITER = 60
-# The barrier oracle of its solves: from a basin's coarse best point (discovery box, pleter2016) loqo took 7
-# iterations where the quality function took 27 (182 line-search trials); from a neighbour's optimum the same.
-# And its stop: the first iterate within IPOPT's acceptable_tol (1e-3, the constraints met to 1e-6) ends a solve.
-# On pleter2016's 10 pipeline solves that took 79 iterations instead of 106; the optima moved by 3e-4 min of TTT,
-# 1e-4 deg of TK and 5e-9 of Mach at most (docs/performance.md).
+# The barrier oracle of its polishes: from a basin's coarse best point (discovery box, pleter2016) loqo took 5-7
+# iterations where the quality function took 26-27 (the FL profile, from neighbours' optima, uses the quality
+# function: search/profile.py STAGE_MU_ORACLE).  And its stop: the first iterate within IPOPT's acceptable_tol
+# (1e-3, the constraints met to 1e-6) ends a solve.  On pleter2016's 11 pipeline solves (loqo throughout) that
+# took 82 iterations instead of 106; the optima moved by 3e-4 min of TTT, 1e-4 deg of TK and 5e-9 of Mach at most
+# (docs/performance.md).
 PIPELINE_IPOPT = {"mu_oracle": "loqo", "acceptable_iter": 1}
 RUNS_FILE = "runs.jsonl"
 RESULTS_FILE = "results.jsonl"
