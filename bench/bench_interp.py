@@ -179,7 +179,7 @@ def scenario_a(fn: ca.Function) -> dict[str, ca.Function]:
 
 
 def scenario_b(fn: ca.Function, n_map: int) -> dict[str, ca.Function]:
-    from mh370nlp.nlp.transcription import rk4
+    from mh370nlp.models.integrate import rk4
 
     model = FlightModel(t_radar_s=66120.0)
     weather = _Lookup(fn)

@@ -55,8 +55,11 @@ def compare(pipe: dict, grid: dict) -> dict:
     """Best epsilon and the coverage of the grid's consistent points by the pipeline's region."""
     thr = grid["threshold_km"]
     speed = "mach" if "mach" in (grid["solutions"] or [{}])[0].get("parameters", {"mach": 0}) else "tas_kt"
-    gpts = {key({**s["parameters"], "tk_deg": s["parameters"]["tk_unwrapped_deg"]}, speed): s["epsilon_km"]
-            for s in grid["solutions"] if s["epsilon_km"] <= thr}  # fmt: skip
+    gpts = {
+        key({**s["parameters"], "tk_deg": s["parameters"]["tk_unwrapped_deg"]}, speed): s["epsilon_km"]
+        for s in grid["solutions"]
+        if s["epsilon_km"] <= thr
+    }
     ppts = {key(p["parameters"], speed): p["epsilon_km"] for r in pipe["region"] for p in r["points"]}
     held = [k for k in gpts if k in ppts]
     eps_diff = max((abs(gpts[k] - ppts[k]) for k in held), default=0.0)

@@ -32,13 +32,19 @@ NO_RISE = {f.name: f.default for f in fields(Aircraft) if f.name.startswith("dra
 KORN = {}  # the Aircraft defaults: M_crit 0.870 - 0.162 C_L (the 777's wing)
 LOCK = {"drag_rise_factor": 1.0}  # Lock's law as it stands: 20 (M - M_crit)^4
 FIXED_MCRIT = {"drag_rise_factor": 1.0, "drag_rise_mcrit_per_cl": 0.0}  # M_crit independent of C_L
-CONFIGS = [("isa", ("cd0", "k2"), {}), ("real", ("cd0", "k2"), {}), ("isa", ("cd0", "k2", "ff_mass_kg_h_per_kg"), {}),
-           ("real", ("cd0", "k2", "ff_mass_kg_h_per_kg"), {}),
-           ("isa", ("cd0", "k2", "drag_rise_factor"), KORN), ("real", ("cd0", "k2", "drag_rise_factor"), KORN),
-           ("isa", ("cd0", "k2", "drag_rise_mcrit"), LOCK), ("real", ("cd0", "k2", "drag_rise_mcrit"), LOCK),
-           ("isa", ("cd0", "k2", "drag_rise_mcrit"), FIXED_MCRIT),
-           ("real", ("cd0", "k2", "drag_rise_mcrit"), FIXED_MCRIT),
-           ("isa", ("cd0", "k2", "drag_rise_factor", "drag_rise_mcrit"), LOCK)]  # fmt: skip
+CONFIGS = [
+    ("isa", ("cd0", "k2"), {}),
+    ("real", ("cd0", "k2"), {}),
+    ("isa", ("cd0", "k2", "ff_mass_kg_h_per_kg"), {}),
+    ("real", ("cd0", "k2", "ff_mass_kg_h_per_kg"), {}),
+    ("isa", ("cd0", "k2", "drag_rise_factor"), KORN),
+    ("real", ("cd0", "k2", "drag_rise_factor"), KORN),
+    ("isa", ("cd0", "k2", "drag_rise_mcrit"), LOCK),
+    ("real", ("cd0", "k2", "drag_rise_mcrit"), LOCK),
+    ("isa", ("cd0", "k2", "drag_rise_mcrit"), FIXED_MCRIT),
+    ("real", ("cd0", "k2", "drag_rise_mcrit"), FIXED_MCRIT),
+    ("isa", ("cd0", "k2", "drag_rise_factor", "drag_rise_mcrit"), LOCK),
+]
 CRUISE_CL = 0.5  # a cruise C_L (210 t at FL390 M0.86), where M_crit is reported
 
 
@@ -51,8 +57,9 @@ def fit(model: FuelErrorModel, target: np.ndarray, keep: np.ndarray, theta0: np.
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = least_squares(residual, theta0 / scale, method="trf", x_scale="jac", diff_step=1e-6, xtol=1e-10,
-                            ftol=1e-10, max_nfev=100)  # fmt: skip
+        res = least_squares(
+            residual, theta0 / scale, method="trf", x_scale="jac", diff_step=1e-6, xtol=1e-10, ftol=1e-10, max_nfev=100
+        )
     return res.x * scale
 
 
@@ -86,8 +93,11 @@ def main(argv: list[str] | None = None) -> None:
             pred[i] = model.fuel_error_s(fit(model, y, keep, th))[i]
         loo = pred - y
         mine = {lab for lab, e in zip(rows.labels, pred, strict=True) if abs(e) <= limit}
-        edge = [f"{lab} {e:+.0f} ({p:+.0f})" for lab, e, p in zip(rows.labels, pred, y, strict=True)
-                if abs(abs(e) - limit) <= 30.0 or abs(abs(p) - limit) <= 30.0]  # fmt: skip
+        edge = [
+            f"{lab} {e:+.0f} ({p:+.0f})"
+            for lab, e, p in zip(rows.labels, pred, y, strict=True)
+            if abs(abs(e) - limit) <= 30.0 or abs(abs(p) - limit) <= 30.0
+        ]
         same = (
             "the paper's"
             if mine == paper
@@ -101,14 +111,21 @@ def main(argv: list[str] | None = None) -> None:
         korn = "Korn's C_L slope" if "drag_rise_mcrit" in keys else "Korn's M_crit"
         hold = hold or (korn if "drag_rise_factor" in keys else "-")
         vals = ", ".join(f"{k} {v:.4g}" for k, v in zip(keys, th, strict=True))
-        rms_fit, rms_loo, max_loo = (float(np.sqrt(np.mean(r_fit**2))), float(np.sqrt(np.mean(loo**2))),
-                                     float(np.max(np.abs(loo))))  # fmt: skip
-        print(f"{dens:5s} {','.join(keys):32s} fit {rms_fit:5.1f} s  LOO {rms_loo:5.1f} s (max {max_loo:5.1f})  "
-              f"L/D {ld:4.1f}  M_crit {mcrit}  [{vals}; {hold}]  set {sorted(mine, key=int)}: {same}",
-              flush=True)  # fmt: skip
+        rms_fit, rms_loo, max_loo = (
+            float(np.sqrt(np.mean(r_fit**2))),
+            float(np.sqrt(np.mean(loo**2))),
+            float(np.max(np.abs(loo))),
+        )
+        print(
+            f"{dens:5s} {','.join(keys):32s} fit {rms_fit:5.1f} s  LOO {rms_loo:5.1f} s (max {max_loo:5.1f})  "
+            f"L/D {ld:4.1f}  M_crit {mcrit}  [{vals}; {hold}]  set {sorted(mine, key=int)}: {same}",
+            flush=True,
+        )
         print(f"      near the {limit:.0f} s line, predicted out of sample (paper's): {'; '.join(edge)}", flush=True)
-        md.append(f"| {dens} | {', '.join(keys)} | {hold} | {vals} | {ld:.1f} | {mcrit} | {rms_fit:.1f} | "
-                  f"{rms_loo:.1f} | {max_loo:.1f} | {', '.join(sorted(mine, key=int))} ({same}) |")  # fmt: skip
+        md.append(
+            f"| {dens} | {', '.join(keys)} | {hold} | {vals} | {ld:.1f} | {mcrit} | {rms_fit:.1f} | "
+            f"{rms_loo:.1f} | {max_loo:.1f} | {', '.join(sorted(mine, key=int))} ({same}) |"
+        )
     if not only:
         write_doc_section("\n".join(md), sorted(paper, key=int))
 

@@ -46,27 +46,37 @@ def calibration_section(problem) -> list[str]:
     paper = replace(problem, aircraft=replace(problem.aircraft, cd0=0.013, k2=0.047, drag_rise_mcrit=0.870))
     res = calibrate(paper, read_rows(TABLE7, paper), ("cd0", "k2", "drag_rise_mcrit"))
     mcrit = res.after["drag_rise_mcrit"] - problem.aircraft.drag_rise_mcrit_per_cl * 0.5
-    out = ["### The aircraft's calibration\n",
-           "The paper gives C_D0 = 0.013 and K2 = 0.047 but not S, the masses or how it formed density and TAS. "
-           "`problems/pleter2016.toml` keeps the 777-200ER's S = 427.8 m², takes the TAS from the weather's "
-           "temperature and the density from the ISA temperature at the FL, adds a compressibility drag the paper "
-           "does not have (Lock's law 20 (M - M_crit)^4 with Korn's C_L slope of M_crit for the 777's wing, "
-           "0.162; from Korn's M_crit = 0.870 - 0.162 C_L), and fits C_D0, K2 and M_crit at C_L 0 to the fuel "
-           "errors of Table 7's **odd rows only** (the even rows are withheld):\n",
-           "```console",
-           "$ mh370nlp calibrate problems/pleter2016.toml --against data/raw/pleter-2016-jnav/table7_odd_solutions.csv "
-           "--fit cd0,k2,drag_rise_mcrit -o problems/pleter2016.toml",
-           res.summary(), res.table(), "```\n"]  # fmt: skip
+    out = [
+        "### The aircraft's calibration\n",
+        "The paper gives C_D0 = 0.013 and K2 = 0.047 but not S, the masses or how it formed density and TAS. "
+        "`problems/pleter2016.toml` keeps the 777-200ER's S = 427.8 m², takes the TAS from the weather's "
+        "temperature and the density from the ISA temperature at the FL, adds a compressibility drag the paper "
+        "does not have (Lock's law 20 (M - M_crit)^4 with Korn's C_L slope of M_crit for the 777's wing, "
+        "0.162; from Korn's M_crit = 0.870 - 0.162 C_L), and fits C_D0, K2 and M_crit at C_L 0 to the fuel "
+        "errors of Table 7's **odd rows only** (the even rows are withheld):\n",
+        "```console",
+        "$ mh370nlp calibrate problems/pleter2016.toml --against data/raw/pleter-2016-jnav/table7_odd_solutions.csv "
+        "--fit cd0,k2,drag_rise_mcrit -o problems/pleter2016.toml",
+        res.summary(),
+        res.table(),
+        "```\n",
+    ]
     ld = 1.0 / (2.0 * (res.after["cd0"] * res.after["k2"]) ** 0.5)
     conf_paper = {lab for lab, e in zip(res.rows.labels, res.rows.fuel_error_s, strict=True) if abs(e) <= 259.0}
     conf_model = {lab for lab, e in zip(res.rows.labels, res.model_after_s, strict=True) if abs(e) <= 259.0}
-    out.append(f"RMS {res.rms_after_s:.0f} s (target ≤ 100 s), largest residual {res.max_after_s:.0f} s; "
-               f"(L/D)max {ld:.1f}; M_crit {mcrit:.3f} at a cruise C_L of 0.5. Fuel-confirmed (|error| ≤ 1 % of "
-               "t_A → t7 = 259 s): the paper's odd rows "
-               f"{', '.join(sorted(conf_paper, key=int))}; this model's {', '.join(sorted(conf_model, key=int))}"
-               + ("" if conf_paper == conf_model else
-                  f" (differs in {', '.join(sorted(conf_paper ^ conf_model, key=int))}: rows within "
-                  "15 s of the 259 s threshold)") + ".\n")  # fmt: skip
+    out.append(
+        f"RMS {res.rms_after_s:.0f} s (target ≤ 100 s), largest residual {res.max_after_s:.0f} s; "
+        f"(L/D)max {ld:.1f}; M_crit {mcrit:.3f} at a cruise C_L of 0.5. Fuel-confirmed (|error| ≤ 1 % of "
+        "t_A → t7 = 259 s): the paper's odd rows "
+        f"{', '.join(sorted(conf_paper, key=int))}; this model's {', '.join(sorted(conf_model, key=int))}"
+        + (
+            ""
+            if conf_paper == conf_model
+            else f" (differs in {', '.join(sorted(conf_paper ^ conf_model, key=int))}: rows within "
+            "15 s of the 259 s threshold)"
+        )
+        + ".\n"
+    )
     return out
 
 
@@ -93,22 +103,31 @@ def rows_section(problem) -> list[str]:
         d7s.append(offs[-1])
         deps.append(sol.epsilon_km - float(r["eps_km"]))
         h7 = hs["arc7"]
-        body.append(f"| {r['solution']} | {r['ttt_mmss']} {float(r['tk_deg']):g} {r['mach']} {fl:g} | "
-                    f"{float(r['eps_km']):.1f} / {sol.epsilon_km:.1f} | "
-                    f"{r['lat7']}, {r['lon7']} / {h7.lat_deg:.2f}, {h7.lon_deg:.2f} | "
-                    + " ".join(f"{o:.0f}" for o in offs) + " | " + " ".join(f"{g:+.0f}" for g in gs) + " | "
-                    f"{r['latE']}, {r['lonE']} / {e['lat_deg']:.2f}, {e['lon_deg']:.2f} ({d_e:.0f} km) | "
-                    f"{float(r['fuel_error_s']):+.0f} / {sol.fuel['fuel_error_s']:+.0f} |")  # fmt: skip
-    head = ["### The paper's odd rows through this model\n",
-            "Each row's (TTT, TK, M, FL) flown by `mh370nlp evaluate problems/pleter2016.toml --fuel off` (no "
-            "fit). Paper / model. Offsets are the distances (km) between the paper's and the model's positions "
-            "at arcs 2-7; ΔGS is model minus paper (kt); E is the end point after the 9-minute descent to the sea; "
-            "the fuel error is exhaustion minus t7 (s; negative: dry before t7).\n",
-            "| row | TTT TK M FL | ε km | arc 7 | offset at arcs 2-7 km | ΔGS at arcs 2-7 kt | E | fuel error s |",
-            "|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    tail = [f"\nMedian |Δε| {statistics.median(abs(d) for d in deps):.1f} km; arc-7 offset median "
-            f"{statistics.median(d7s):.0f} km, largest {max(d7s):.0f} km: at the paper's own parameters this "
-            "model's aircraft flies further along every path (see below).\n"]  # fmt: skip
+        body.append(
+            f"| {r['solution']} | {r['ttt_mmss']} {float(r['tk_deg']):g} {r['mach']} {fl:g} | "
+            f"{float(r['eps_km']):.1f} / {sol.epsilon_km:.1f} | "
+            f"{r['lat7']}, {r['lon7']} / {h7.lat_deg:.2f}, {h7.lon_deg:.2f} | "
+            + " ".join(f"{o:.0f}" for o in offs)
+            + " | "
+            + " ".join(f"{g:+.0f}" for g in gs)
+            + " | "
+            f"{r['latE']}, {r['lonE']} / {e['lat_deg']:.2f}, {e['lon_deg']:.2f} ({d_e:.0f} km) | "
+            f"{float(r['fuel_error_s']):+.0f} / {sol.fuel['fuel_error_s']:+.0f} |"
+        )
+    head = [
+        "### The paper's odd rows through this model\n",
+        "Each row's (TTT, TK, M, FL) flown by `mh370nlp evaluate problems/pleter2016.toml --fuel off` (no "
+        "fit). Paper / model. Offsets are the distances (km) between the paper's and the model's positions "
+        "at arcs 2-7; ΔGS is model minus paper (kt); E is the end point after the 9-minute descent to the sea; "
+        "the fuel error is exhaustion minus t7 (s; negative: dry before t7).\n",
+        "| row | TTT TK M FL | ε km | arc 7 | offset at arcs 2-7 km | ΔGS at arcs 2-7 kt | E | fuel error s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    tail = [
+        f"\nMedian |Δε| {statistics.median(abs(d) for d in deps):.1f} km; arc-7 offset median "
+        f"{statistics.median(d7s):.0f} km, largest {max(d7s):.0f} km: at the paper's own parameters this "
+        "model's aircraft flies further along every path (see below).\n"
+    ]
     return head + body + tail
 
 
@@ -127,9 +146,19 @@ def _nearest_in_time(w):
         if i < len(t) - 1:
             times.append(mids[i] - 0.5), idx.append(i)
     idx = np.array(idx)
-    return WeatherGrid(path=w.path, sha256=w.sha256, times_s=np.array(times), pressures_hpa=w.pressures_hpa,
-                       lats_deg=w.lats_deg, lons_deg=w.lons_deg, u_ms=w.u_ms[idx], v_ms=w.v_ms[idx], t_k=w.t_k[idx],
-                       method=w.method, out_of_domain=w.out_of_domain)  # fmt: skip
+    return WeatherGrid(
+        path=w.path,
+        sha256=w.sha256,
+        times_s=np.array(times),
+        pressures_hpa=w.pressures_hpa,
+        lats_deg=w.lats_deg,
+        lons_deg=w.lons_deg,
+        u_ms=w.u_ms[idx],
+        v_ms=w.v_ms[idx],
+        t_k=w.t_k[idx],
+        method=w.method,
+        out_of_domain=w.out_of_domain,
+    )
 
 
 def _linear_in_p(w, n: int = 41):
@@ -143,9 +172,19 @@ def _linear_in_p(w, n: int = 41):
     def res(f):
         return f[:, k] * (1 - a) + f[:, k + 1] * a
 
-    return WeatherGrid(path=w.path, sha256=w.sha256, times_s=w.times_s, pressures_hpa=p, lats_deg=w.lats_deg,
-                       lons_deg=w.lons_deg, u_ms=res(w.u_ms), v_ms=res(w.v_ms), t_k=res(w.t_k), method=w.method,
-                       out_of_domain=w.out_of_domain)  # fmt: skip
+    return WeatherGrid(
+        path=w.path,
+        sha256=w.sha256,
+        times_s=w.times_s,
+        pressures_hpa=p,
+        lats_deg=w.lats_deg,
+        lons_deg=w.lons_deg,
+        u_ms=res(w.u_ms),
+        v_ms=res(w.v_ms),
+        t_k=res(w.t_k),
+        method=w.method,
+        out_of_domain=w.out_of_domain,
+    )
 
 
 def _evaluate_rows(problem, weather, ttt: list[float]) -> tuple[float, float, float, float]:
@@ -153,8 +192,12 @@ def _evaluate_rows(problem, weather, ttt: list[float]) -> tuple[float, float, fl
     from mh370nlp.search.grid import GridEvaluator, evaluate_points
 
     rs = rows()
-    pts = {"ttt_min": ttt, "tk_deg": [float(r["tk_deg"]) for r in rs], "speed": [float(r["mach"]) for r in rs],
-           "fl": [float(r["fl"]) for r in rs]}  # fmt: skip
+    pts = {
+        "ttt_min": ttt,
+        "tk_deg": [float(r["tk_deg"]) for r in rs],
+        "speed": [float(r["mach"]) for r in rs],
+        "fl": [float(r["fl"]) for r in rs],
+    }
     res = evaluate_points(problem, weather, pts, evaluator=GridEvaluator(problem, weather))
     d7 = [
         _dist_km(res.lat_deg[i, -1], res.lon_deg[i, -1], float(r["lat7"]), float(r["lon7"])) for i, r in enumerate(rs)
@@ -177,8 +220,12 @@ def conventions_section(problem) -> list[str]:
     t_late = parse_utc("18:22:12")
     cases = [
         ("as shipped: TAS from the real temperature, bank 25 deg", problem, w, ms),
-        ("temperature of the speed of sound: ISA at the FL (216.65 K above 11 km)",
-         replace(problem, aircraft=replace(ac, tas_temperature="isa")), w, ms),
+        (
+            "temperature of the speed of sound: ISA at the FL (216.65 K above 11 km)",
+            replace(problem, aircraft=replace(ac, tas_temperature="isa")),
+            w,
+            ms,
+        ),
         ("temperature of the speed of sound: ISA lapse continued above 11 km", nt, w, ms),
         ("winds: nearest analysis in time instead of linear", problem, _nearest_in_time(w), ms),
         ("winds: linear in pressure instead of ln p", problem, _linear_in_p(w), ms),
@@ -187,11 +234,19 @@ def conventions_section(problem) -> list[str]:
         ("turn: sharp roll-out (0.5 deg instead of 10)", replace(problem, roll_out_deg=0.5), w, ms),
         ("TTT read as decimal minutes (7:10 = 7.10 min)", problem, w, dec),
         ("start 12 s later (18:22:12)", replace(problem, t0_s=t_late), w, ms),
-        ("ISA lapse continued + bank 17.5 + sharp roll-out + decimal TTT (the closest found)",
-         replace(nt, bank_deg=17.5, roll_out_deg=0.5), w, dec),
-        ("ISA lapse continued + bank 15 + sharp roll-out + decimal TTT",
-         replace(nt, bank_deg=15.0, roll_out_deg=0.5), w, dec),
-    ]  # fmt: skip
+        (
+            "ISA lapse continued + bank 17.5 + sharp roll-out + decimal TTT (the closest found)",
+            replace(nt, bank_deg=17.5, roll_out_deg=0.5),
+            w,
+            dec,
+        ),
+        (
+            "ISA lapse continued + bank 15 + sharp roll-out + decimal TTT",
+            replace(nt, bank_deg=15.0, roll_out_deg=0.5),
+            w,
+            dec,
+        ),
+    ]
     out = [
         "### The Mach offset: each candidate cause, as numbers\n",
         "At its own parameters the paper's aircraft covers less ground than this model's: the same paths appear "
@@ -211,18 +266,23 @@ def conventions_section(problem) -> list[str]:
         print(f"  {name}: {m}", file=sys.stderr)
     met = best[0] <= 5.0 and best[2] <= 20.0
     out.append("")
-    out.append(("A convention met the target: " if met else "No convention meets the target, so none ships as "
-                "`conventions = \"pleter2016\"`. ") +
-               "The one change that explains most of the offset is the temperature of the speed of sound: the "
-               "paper's aircraft flies as if the ISA troposphere's lapse went on above 11 km (T = 288.15 - 6.5 K/km "
-               "h, about 210 K at FL390 against the real 218-225 K), which is 2-3 % less TAS at the same Mach, the "
-               "0.025 Mach of the offset. A gentler, sharper turn and TTT read as decimal minutes take a few km "
-               "more. What is left is the weather: at the paper's own arc-5 positions (22:41, near 26 S in the "
-               "subtropical jet) this model's wind triangle gives a ground speed about 24 kt above the paper's, "
-               "whatever the temperature, time or pressure convention, while at the other arcs the two agree within "
-               "about 7 kt. The paper used GFS 0.5 deg; the shipped grid is GDAS1 1 deg as tabulated in a public "
-               "flight-path model, and near the jet their winds differ by that much. The shipped problem keeps the "
-               "physical convention (TAS from the real temperature).\n")  # fmt: skip
+    out.append(
+        (
+            "A convention met the target: "
+            if met
+            else 'No convention meets the target, so none ships as `conventions = "pleter2016"`. '
+        )
+        + "The one change that explains most of the offset is the temperature of the speed of sound: the "
+        "paper's aircraft flies as if the ISA troposphere's lapse went on above 11 km (T = 288.15 - 6.5 K/km "
+        "h, about 210 K at FL390 against the real 218-225 K), which is 2-3 % less TAS at the same Mach, the "
+        "0.025 Mach of the offset. A gentler, sharper turn and TTT read as decimal minutes take a few km "
+        "more. What is left is the weather: at the paper's own arc-5 positions (22:41, near 26 S in the "
+        "subtropical jet) this model's wind triangle gives a ground speed about 24 kt above the paper's, "
+        "whatever the temperature, time or pressure convention, while at the other arcs the two agree within "
+        "about 7 kt. The paper used GFS 0.5 deg; the shipped grid is GDAS1 1 deg as tabulated in a public "
+        "flight-path model, and near the jet their winds differ by that much. The shipped problem keeps the "
+        "physical convention (TAS from the real temperature).\n"
+    )
     return out
 
 
@@ -230,10 +290,12 @@ def section() -> str:
     from mh370nlp.inputs.problem import load_problem
 
     problem = load_problem(ROOT / "problems" / "pleter2016.toml")
-    parts = ["## Reproducing the optimal-search paper (Pleter et al. 2016, Table 7)\n",
-             "Generated by `scripts/pleter2016.py` (also run by `make reproduce`). The paper's Table 7 is given to "
-             "this project only in part: its 19 odd-numbered rows (`data/raw/pleter-2016-jnav/`). Everything here "
-             "is fitted or tuned to those rows alone; the even rows judge it.\n"]  # fmt: skip
+    parts = [
+        "## Reproducing the optimal-search paper (Pleter et al. 2016, Table 7)\n",
+        "Generated by `scripts/pleter2016.py` (also run by `make reproduce`). The paper's Table 7 is given to "
+        "this project only in part: its 19 odd-numbered rows (`data/raw/pleter-2016-jnav/`). Everything here "
+        "is fitted or tuned to those rows alone; the even rows judge it.\n",
+    ]
     parts += calibration_section(problem)
     parts += rows_section(problem)
     parts += conventions_section(problem)

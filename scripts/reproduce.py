@@ -73,12 +73,30 @@ def main() -> None:
         "arc-distance|bto|bto+bfo`. Exit 3 (nothing written) when IPOPT fails.\n\n" + block(a, out_hard, dt)
     )
     s_390 = OUT / "solution_fl390_fuel_off.json"
-    a = ["solve", "problems/pleter2016.toml", "--start", "ttt=12,tk=188,fl=390,mach=0.84", "--fuel", "off", "-o",
-         str(s_390.relative_to(ROOT))]  # fmt: skip
+    a = [
+        "solve",
+        "problems/pleter2016.toml",
+        "--start",
+        "ttt=12,tk=188,fl=390,mach=0.84",
+        "--fuel",
+        "off",
+        "-o",
+        str(s_390.relative_to(ROOT)),
+    ]
     out_390, dt390 = run(a)
     s_joint = OUT / "solution_bto_bfo.json"
-    a_joint = ["solve", "problems/pleter2016.toml", "--start", "ttt=12,tk=188,fl=390,mach=0.84", "--fuel", "off",
-               "--objective", "bto+bfo", "-o", str(s_joint.relative_to(ROOT))]  # fmt: skip
+    a_joint = [
+        "solve",
+        "problems/pleter2016.toml",
+        "--start",
+        "ttt=12,tk=188,fl=390,mach=0.84",
+        "--fuel",
+        "off",
+        "--objective",
+        "bto+bfo",
+        "-o",
+        str(s_joint.relative_to(ROOT)),
+    ]
     out_joint, dtj = run(a_joint)
     cli.append(block(a_joint, out_joint, dtj))
     a_inf = ["solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=430,mach=0.87", "--fuel", "hard", "-q"]
@@ -87,20 +105,40 @@ def main() -> None:
 
     # --- evaluate: the paper's row 21 through the forward model; calibrate against the odd rows
     ev = OUT / "evaluate_row21.json"
-    a = ["evaluate", "problems/pleter2016.toml", "--params", "ttt=11.9167,tk=188,mach=0.86,fl=390", "--fuel", "off",
-         "-o", str(ev.relative_to(ROOT))]  # fmt: skip
+    a = [
+        "evaluate",
+        "problems/pleter2016.toml",
+        "--params",
+        "ttt=11.9167,tk=188,mach=0.86,fl=390",
+        "--fuel",
+        "off",
+        "-o",
+        str(ev.relative_to(ROOT)),
+    ]
     out, dt = run(a)
-    cli.append("## `mh370nlp evaluate`\n\nFlies the problem's hypothesis at given parameters (no fit) and writes the "
-               "same solution JSON as `solve` (`solver.status` \"evaluated\"): here the paper's Table 7 row 21 "
-               "(TTT 11:55 = 11.9167 min).\n\n" + block(a, out, dt))  # fmt: skip
+    cli.append(
+        "## `mh370nlp evaluate`\n\nFlies the problem's hypothesis at given parameters (no fit) and writes the "
+        'same solution JSON as `solve` (`solver.status` "evaluated"): here the paper\'s Table 7 row 21 '
+        "(TTT 11:55 = 11.9167 min).\n\n" + block(a, out, dt)
+    )
     cal = OUT / "pleter2016_calibrated.toml"
-    a = ["calibrate", "problems/pleter2016.toml", "--against", "data/raw/pleter-2016-jnav/table7_odd_solutions.csv",
-         "--fit", "cd0,k2", "-o", str(cal.relative_to(ROOT))]  # fmt: skip
+    a = [
+        "calibrate",
+        "problems/pleter2016.toml",
+        "--against",
+        "data/raw/pleter-2016-jnav/table7_odd_solutions.csv",
+        "--fit",
+        "cd0,k2",
+        "-o",
+        str(cal.relative_to(ROOT)),
+    ]
     out, dt = run(a, limit=40)
-    cli.append("## `mh370nlp calibrate`\n\nFits `[aircraft]` keys to the fuel errors of a CSV of (TTT, TK, M, FL) "
-               "rows (scipy `least_squares` over one CasADi function of the keys) and writes the problem with the "
-               "calibrated section. The shipped `problems/pleter2016.toml` is this fit against the paper's odd rows "
-               "(re-fitting it changes nothing):\n\n" + block(a, out, dt))  # fmt: skip
+    cli.append(
+        "## `mh370nlp calibrate`\n\nFits `[aircraft]` keys to the fuel errors of a CSV of (TTT, TK, M, FL) "
+        "rows (scipy `least_squares` over one CasADi function of the keys) and writes the problem with the "
+        "calibrated section. The shipped `problems/pleter2016.toml` is this fit against the paper's odd rows "
+        "(re-fitting it changes nothing):\n\n" + block(a, out, dt)
+    )
 
     # --- sweep: the default pipeline, the multistart NLP, and the complete grid
     sweep_dir = OUT / "sweep"
@@ -116,19 +154,46 @@ def main() -> None:
         "`endpoints.geojson`:\n\n" + block(a, out_sw, dt_sw)
     )
     nlp_dir = OUT / "sweep_nlp_refined"
-    a = ["sweep", "problems/pleter2016.toml", "--method", "nlp", "--box", "refined", "--fuel", "off", "-j", "2", "-q",
-         "-o", str(nlp_dir.relative_to(ROOT))]  # fmt: skip
+    a = [
+        "sweep",
+        "problems/pleter2016.toml",
+        "--method",
+        "nlp",
+        "--box",
+        "refined",
+        "--fuel",
+        "off",
+        "-j",
+        "2",
+        "-q",
+        "-o",
+        str(nlp_dir.relative_to(ROOT)),
+    ]
     run(a, limit=80)
     a_show = [x for x in a if x != "-q"]
     out_nlp, _ = run(a_show, limit=60)  # resumes: prints the report without re-solving
-    cli.append("`--method nlp` runs the NLP from every start of `[sweep.starts]` (run a second time, it skips the "
-               "finished starts and only reports):\n\n" + block(a_show, out_nlp, 0.0))  # fmt: skip
+    cli.append(
+        "`--method nlp` runs the NLP from every start of `[sweep.starts]` (run a second time, it skips the "
+        "finished starts and only reports):\n\n" + block(a_show, out_nlp, 0.0)
+    )
     grid_dir = OUT / "grid_refined"
-    a = ["sweep", "problems/pleter2016.toml", "--method", "grid", "--fuel", "off", "-j", "2", "-o",
-         str(grid_dir.relative_to(ROOT))]  # fmt: skip
+    a = [
+        "sweep",
+        "problems/pleter2016.toml",
+        "--method",
+        "grid",
+        "--fuel",
+        "off",
+        "-j",
+        "2",
+        "-o",
+        str(grid_dir.relative_to(ROOT)),
+    ]
     out_grid, dt_grid = run(a, limit=40)
-    cli.append("`--method grid` evaluates the forward model on the whole `[search]` box (42 240 points for "
-               "pleter2016) and writes the same tables:\n\n" + block(a, out_grid, dt_grid))  # fmt: skip
+    cli.append(
+        "`--method grid` evaluates the forward model on the whole `[search]` box (42 240 points for "
+        "pleter2016) and writes the same tables:\n\n" + block(a, out_grid, dt_grid)
+    )
 
     # --- compare: every flight hypothesis of problems/modes on the joint fit
     cmp_dir = OUT / "compare"
@@ -145,20 +210,38 @@ def main() -> None:
     bl = OUT / "bfo_latitude.json"
     a = ["bfo-latitude", "--lat0", "0,0.4,0.8", "--lon0", "94", "-o", str(bl.relative_to(ROOT))]
     out_bl, dt_bl = run(a, limit=70)
-    cli.append("## `mh370nlp bfo-latitude`\n\nThe BFO-only latitude reconstruction (Tas 2015) with its error "
-               "budget (a symmetric band, and the first-order D form as a signed bias).\n\n"
-               + block(a, out_bl, dt_bl))  # fmt: skip
+    cli.append(
+        "## `mh370nlp bfo-latitude`\n\nThe BFO-only latitude reconstruction (Tas 2015) with its error "
+        "budget (a symmetric band, and the first-order D form as a signed bias).\n\n" + block(a, out_bl, dt_bl)
+    )
     bl_paper = OUT / "bfo_latitude_paper.json"
-    a = ["bfo-latitude", "--inputs", "paper", "--lat0", "0,0.4,0.8", "--lon0", "94", "-o",
-         str(bl_paper.relative_to(ROOT))]  # fmt: skip
+    a = [
+        "bfo-latitude",
+        "--inputs",
+        "paper",
+        "--lat0",
+        "0,0.4,0.8",
+        "--lon0",
+        "94",
+        "-o",
+        str(bl_paper.relative_to(ROOT)),
+    ]
     out_blp, dt_blp = run(a, limit=40)
-    cli.append("`--inputs paper` uses the paper's own inputs (Ashton Table 9's printed Doppler terms, and 23:14 at "
-               "\"23:11\"); it lands on the paper's S33-S35 at 00:11:\n\n" + block(a, out_blp, dt_blp))  # fmt: skip
+    cli.append(
+        "`--inputs paper` uses the paper's own inputs (Ashton Table 9's printed Doppler terms, and 23:14 at "
+        '"23:11"); it lands on the paper\'s S33-S35 at 00:11:\n\n' + block(a, out_blp, dt_blp)
+    )
 
     # --- export and plot
     for fmt in ("geojson", "kml", "csv"):
-        a = ["export", str(sweep_dir.relative_to(ROOT)), "--format", fmt, "-o",
-             str((OUT / f"sweep.{fmt}").relative_to(ROOT))]  # fmt: skip
+        a = [
+            "export",
+            str(sweep_dir.relative_to(ROOT)),
+            "--format",
+            fmt,
+            "-o",
+            str((OUT / f"sweep.{fmt}").relative_to(ROOT)),
+        ]
         out, dt = run(a)
         if fmt == "geojson":
             cli.append(
@@ -174,10 +257,11 @@ def main() -> None:
         a = ["plot", str(src.relative_to(ROOT)), "-o", f"docs/figures/{name}.png"]
         out, dt = run(a)
         if name == "solution":
-            cli.append("## `mh370nlp plot`\n\nA map (offline GSHHS coastlines, BTO arcs, trajectories, handshakes, end "
-                       "points coloured by epsilon, the 7th-arc polygon) with d_i, BTO and BFO residual panels; for a "
-                       "BFO-latitude file, lat(t) with its error band. PNG, SVG or PDF by extension.\n\n"
-                       + block(a, out, dt))  # fmt: skip
+            cli.append(
+                "## `mh370nlp plot`\n\nA map (offline GSHHS coastlines, BTO arcs, trajectories, handshakes, end "
+                "points coloured by epsilon, the 7th-arc polygon) with d_i, BTO and BFO residual panels; for a "
+                "BFO-latitude file, lat(t) with its error band. PNG, SVG or PDF by extension.\n\n" + block(a, out, dt)
+            )
 
     # --- the reproduction report
     hard = json.loads(s_hard.read_text())
@@ -192,49 +276,65 @@ def main() -> None:
         e = d["end_point"]
         fe = d["fuel"]
         err = "—" if fe["fuel_error_s"] is None else f"{fe['fuel_error_s']:+.0f} s ({fe['fuel_error_pct']:+.2f} %)"
-        return (f"| {label} | {d['epsilon_km']:.2f} | {d['epsilon_no_wind_km']:.2f} | {p['ttt_min']:.2f} | "
-                f"{p['tk_deg']:.2f} | {p.get('mach', float('nan')):.4f} | {p['fl']:.1f} | "
-                f"{d['bto_rms_us']:.1f} | {d['bfo_rms_hz']:.1f} | {p['bfo_bias_hz']:.1f} | {err} | "
-                f"{e['lat_deg']:.3f}, {e['lon_deg']:.3f} |")  # fmt: skip
+        return (
+            f"| {label} | {d['epsilon_km']:.2f} | {d['epsilon_no_wind_km']:.2f} | {p['ttt_min']:.2f} | "
+            f"{p['tk_deg']:.2f} | {p.get('mach', float('nan')):.4f} | {p['fl']:.1f} | "
+            f"{d['bto_rms_us']:.1f} | {d['bfo_rms_hz']:.1f} | {p['bfo_bias_hz']:.1f} | {err} | "
+            f"{e['lat_deg']:.3f}, {e['lon_deg']:.3f} |"
+        )
 
     rep.append("# Reproduction: what the tool gives on the shipped problems\n")
-    rep.append("Generated by `make reproduce` (`scripts/reproduce.py`) with the shipped GDAS1 weather "
-               f"(`{hard['weather']['file']}`, sha256 `{hard['weather']['sha256'][:16]}…`). Every number below comes "
-               "from that run.\n")  # fmt: skip
+    rep.append(
+        "Generated by `make reproduce` (`scripts/reproduce.py`) with the shipped GDAS1 weather "
+        f"(`{hard['weather']['file']}`, sha256 `{hard['weather']['sha256'][:16]}…`). Every number below comes "
+        "from that run.\n"
+    )
     rep.append("## Single fits of `problems/pleter2016.toml`\n")
-    rep.append("| fit | ε km | ε no wind km | TTT min | TK deg | Mach | FL | BTO RMS µs | BFO RMS Hz | BFO bias Hz | "
-               "fuel error | end point E |\n|---|---|---|---|---|---|---|---|---|---|---|---|")  # fmt: skip
+    rep.append(
+        "| fit | ε km | ε no wind km | TTT min | TK deg | Mach | FL | BTO RMS µs | BFO RMS Hz | BFO bias Hz | "
+        "fuel error | end point E |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+    )
     rep.append(sol_row("fuel hard, FL free (`make solve`)", hard))
     rep.append(sol_row("fuel off, FL 390 (the paper's validation)", f390))
     rep.append(sol_row("BTO+BFO, fuel off, FL 390", joint))
-    rep.append("\nWith the calibrated aircraft a hard fuel constraint is met at FL 380-410 from the default start, "
-               "and at FL 420 only near the Mach bound (M0.896, TTT 0, epsilon 89 km: the compressibility drag "
-               "burns the fuel there); at FL 430 fuel is left at t7 even at M0.90 (reported before IPOPT "
-               "runs).\n")  # fmt: skip
+    rep.append(
+        "\nWith the calibrated aircraft a hard fuel constraint is met at FL 380-410 from the default start, "
+        "and at FL 420 only near the Mach bound (M0.896, TTT 0, epsilon 89 km: the compressibility drag "
+        "burns the fuel there); at FL 430 fuel is left at t7 even at M0.90 (reported before IPOPT "
+        "runs).\n"
+    )
     rep.append("![fuel-exact fit](figures/solution.png)\n")
     c = summ["counts"]
     reg = summ["region"][0]
     dens = summ["arc7_density"]
     rep.append("## The default sweep of `problems/pleter2016.toml` (the pipeline, fuel hard)\n")
-    rep.append(f"{c.get('evaluated')} trajectories evaluated and {c.get('solves')} NLP solves; the consistent region "
-               f"of the refined box holds {reg['consistent']} grid points (ε ≤ {summ['threshold_km']:g} km), "
-               f"{reg['fuel_confirmed']} of them fuel-confirmed, found by evaluating {reg['evaluated']} of its "
-               f"{reg['grid_points']} points; wall time {dt_sw:.0f} s with 2 workers.\n")  # fmt: skip
-    rep.append("Flight levels (region: ε alone, as the paper's search; nlp: the optimum at that FL with the "
-               "problem's hard fuel constraint):\n")  # fmt: skip
+    rep.append(
+        f"{c.get('evaluated')} trajectories evaluated and {c.get('solves')} NLP solves; the consistent region "
+        f"of the refined box holds {reg['consistent']} grid points (ε ≤ {summ['threshold_km']:g} km), "
+        f"{reg['fuel_confirmed']} of them fuel-confirmed, found by evaluating {reg['evaluated']} of its "
+        f"{reg['grid_points']} points; wall time {dt_sw:.0f} s with 2 workers.\n"
+    )
+    rep.append(
+        "Flight levels (region: ε alone, as the paper's search; nlp: the optimum at that FL with the "
+        "problem's hard fuel constraint):\n"
+    )
     rep.append((sweep_dir / "flight_levels.md").read_text())
-    rep.append(f"\nProbability along the 7th arc (uniform prior over the box, likelihood exp(-χ²/2) of the BTO "
-               f"residuals over σ): median {dens['median_lat_deg']:.2f}°, 50 % "
-               f"[{dens['interval_50_deg'][0]:.2f}, {dens['interval_50_deg'][1]:.2f}]°, 95 % "
-               f"[{dens['interval_95_deg'][0]:.2f}, {dens['interval_95_deg'][1]:.2f}]°; "
-               f"{100 * dens['fuel_confirmed']['probability_mass']:.0f} % of it is fuel-confirmed. It covers this "
-               "problem's hypothesis only; `mh370nlp compare` weighs the others.\n")  # fmt: skip
+    rep.append(
+        f"\nProbability along the 7th arc (uniform prior over the box, likelihood exp(-χ²/2) of the BTO "
+        f"residuals over σ): median {dens['median_lat_deg']:.2f}°, 50 % "
+        f"[{dens['interval_50_deg'][0]:.2f}, {dens['interval_50_deg'][1]:.2f}]°, 95 % "
+        f"[{dens['interval_95_deg'][0]:.2f}, {dens['interval_95_deg'][1]:.2f}]°; "
+        f"{100 * dens['fuel_confirmed']['probability_mass']:.0f} % of it is fuel-confirmed. It covers this "
+        "problem's hypothesis only; `mh370nlp compare` weighs the others.\n"
+    )
     rep.append("![sweep](figures/sweep.png)\n")
     gc = gsum["counts"]
     rep.append(f"## Complete grid of the refined box ({gc.get('starts')} points)\n")
-    rep.append(f"{gc.get('consistent')} consistent grid points; best ε "
-               f"{min(s['epsilon_km'] for s in gsum['solutions']):.3f} km; wall time {dt_grid:.0f} s with 2 "
-               "workers. Flight levels:\n")  # fmt: skip
+    rep.append(
+        f"{gc.get('consistent')} consistent grid points; best ε "
+        f"{min(s['epsilon_km'] for s in gsum['solutions']):.3f} km; wall time {dt_grid:.0f} s with 2 "
+        "workers. Flight levels:\n"
+    )
     rep.append((grid_dir / "flight_levels.md").read_text())
     rep.append(compare_section(json.loads((cmp_dir / "comparison.json").read_text()), dt_cmp, cmp_dir))
     rep.append("\n## BFO-only latitude (Tas 2015)\n")
@@ -242,8 +342,10 @@ def main() -> None:
     for r in bld["runs"]:
         h = {x["time_utc"][11:16]: x for x in r["handshakes"]}
         a11, a19 = h.get("00:10") or h.get("00:11"), h.get("00:19")
-        rep.append(f"| {r['lat0_deg']:g} | {a11['lat_deg']:.2f} | {a11['lon_deg']:.2f} | {a11['v_lat_kt']:.0f} | "
-                   f"{a19['lat_deg']:.2f} |")  # fmt: skip
+        rep.append(
+            f"| {r['lat0_deg']:g} | {a11['lat_deg']:.2f} | {a11['lon_deg']:.2f} | {a11['v_lat_kt']:.0f} | "
+            f"{a19['lat_deg']:.2f} |"
+        )
     rep.append("\n![BFO-only latitude](figures/bfo_latitude.png)\n")
     old = (ROOT / "docs" / "reproduction.md").read_text() if (ROOT / "docs" / "reproduction.md").exists() else ""
     for name in KEPT_SECTIONS:  # written by their own scripts (scripts/pleter2016.py, calibration_cv.py)
@@ -251,9 +353,11 @@ def main() -> None:
         if kept is not None:
             rep.append(kept + "\n")
     (ROOT / "docs" / "reproduction.md").write_text("\n".join(rep) + "\n")
-    header = ("# Command-line reference\n\nEvery example below was run by `make reproduce` "
-              "(`scripts/reproduce.py`); the output is real, long output is cut in the middle. User errors print one "
-              "line `mh370nlp: error: ...` and exit 2; a failed solve exits 3.\n\n")  # fmt: skip
+    header = (
+        "# Command-line reference\n\nEvery example below was run by `make reproduce` "
+        "(`scripts/reproduce.py`); the output is real, long output is cut in the middle. User errors print one "
+        "line `mh370nlp: error: ...` and exit 2; a failed solve exits 3.\n\n"
+    )
     from mh370nlp.inputs.reference import reference_markdown  # the key reference, generated from the model
 
     (ROOT / "docs" / "cli.md").write_text(header + "\n".join(cli).rstrip("\n") + "\n\n" + reference_markdown())
@@ -262,17 +366,19 @@ def main() -> None:
 
 def compare_section(doc: dict, wall_s: float, folder: Path) -> str:
     """The flight hypotheses compared (``mh370nlp compare``), with issue 11's targets."""
-    rows = ["## Every flight hypothesis on the joint BTO+BFO fit (`mh370nlp compare problems/modes/*.toml`)\n",
-            "The five lateral modes, each at constant Mach and at constant TAS (`*-tas`), the direct-to-waypoint "
-            "variant and a free fuel-exhaustion time. A constant CAS at a held FL is a constant Mach (the CAS fixes "
-            "the impact pressure at the FL's static pressure, and so the Mach: a test checks the two fits agree), "
-            "so no CAS mode is listed. "
-            f"Each mode swept by the multistart NLP from its `[sweep.starts.compare]` box (each start at FL 350, 390 "
-            f"and 430), ranked by BIC = χ² + k ln n; {wall_s:.0f} s with 2 workers. Targets: the best mode's BTO RMS "
-            "≤ 29 µs and BFO RMS ≤ 5 Hz on the fitted messages (the BFOs of arcs 2-6 and the 23:14 call).\n",
-            "| rank | mode | FL | ε km | BTO RMS µs | BFO RMS Hz | bias Hz | BIC | ΔBIC | 7th arc (lat, lon) "
-            "| E (lat, lon) | fuel error s | targets |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    rows = [
+        "## Every flight hypothesis on the joint BTO+BFO fit (`mh370nlp compare problems/modes/*.toml`)\n",
+        "The five lateral modes, each at constant Mach and at constant TAS (`*-tas`), the direct-to-waypoint "
+        "variant and a free fuel-exhaustion time. A constant CAS at a held FL is a constant Mach (the CAS fixes "
+        "the impact pressure at the FL's static pressure, and so the Mach: a test checks the two fits agree), "
+        "so no CAS mode is listed. "
+        f"Each mode swept by the multistart NLP from its `[sweep.starts.compare]` box (each start at FL 350, 390 "
+        f"and 430), ranked by BIC = χ² + k ln n; {wall_s:.0f} s with 2 workers. Targets: the best mode's BTO RMS "
+        "≤ 29 µs and BFO RMS ≤ 5 Hz on the fitted messages (the BFOs of arcs 2-6 and the 23:14 call).\n",
+        "| rank | mode | FL | ε km | BTO RMS µs | BFO RMS Hz | bias Hz | BIC | ΔBIC | 7th arc (lat, lon) "
+        "| E (lat, lon) | fuel error s | targets |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for m in doc["modes"]:
         if m["status"] != "ok":
             rows.append(f"| — | {m['name']} | | no solution: {m['reason']} | | | | | | | | | |")
@@ -280,25 +386,32 @@ def compare_section(doc: dict, wall_s: float, folder: Path) -> str:
         ok = m["bto_rms_us"] <= 29.0 and m["bfo_rms_hz"] <= 5.0
         fl = m["solution"]["parameters"]["fl"]
         fe = "—" if m["fuel_error_s"] is None else f"{m['fuel_error_s']:+.0f}"
-        rows.append(f"| {m['rank']} | {m['name']} | {fl:.0f} | {m['epsilon_km']:.2f} | {m['bto_rms_us']:.1f} | "
-                    f"{m['bfo_rms_hz']:.2f} | {m['bfo_bias_hz']:.1f} | {m['bic']:.2f} | {m['delta_bic']:.2f} | "
-                    f"{m['arc7_lat_deg']:.2f}, {m['arc7_lon_deg']:.2f} | {m['end_lat_deg']:.2f}, "
-                    f"{m['end_lon_deg']:.2f} | {fe} | {'met' if ok else 'not met'} |")  # fmt: skip
-    met = [m["name"] for m in doc["modes"]
-           if m["status"] == "ok" and m["bto_rms_us"] <= 29.0 and m["bfo_rms_hz"] <= 5.0]  # fmt: skip
+        rows.append(
+            f"| {m['rank']} | {m['name']} | {fl:.0f} | {m['epsilon_km']:.2f} | {m['bto_rms_us']:.1f} | "
+            f"{m['bfo_rms_hz']:.2f} | {m['bfo_bias_hz']:.1f} | {m['bic']:.2f} | {m['delta_bic']:.2f} | "
+            f"{m['arc7_lat_deg']:.2f}, {m['arc7_lon_deg']:.2f} | {m['end_lat_deg']:.2f}, "
+            f"{m['end_lon_deg']:.2f} | {fe} | {'met' if ok else 'not met'} |"
+        )
+    met = [
+        m["name"] for m in doc["modes"] if m["status"] == "ok" and m["bto_rms_us"] <= 29.0 and m["bfo_rms_hz"] <= 5.0
+    ]
     ok_modes = [m for m in doc["modes"] if m["status"] == "ok"]
     if ok_modes:
         b = ok_modes[0]
         hit = b["bto_rms_us"] <= 29.0 and b["bfo_rms_hz"] <= 5.0
-        rows.append(f"\nThe best mode (lowest BIC), {b['name']} at FL {b['solution']['parameters']['fl']:.0f}, "
-                    f"{'meets' if hit else 'does not meet'} both targets: BTO RMS {b['bto_rms_us']:.1f} µs, BFO RMS "
-                    f"{b['bfo_rms_hz']:.2f} Hz; it crosses the 7th arc at {b['arc7_lat_deg']:.2f}, "
-                    f"{b['arc7_lon_deg']:.2f}.")  # fmt: skip
+        rows.append(
+            f"\nThe best mode (lowest BIC), {b['name']} at FL {b['solution']['parameters']['fl']:.0f}, "
+            f"{'meets' if hit else 'does not meet'} both targets: BTO RMS {b['bto_rms_us']:.1f} µs, BFO RMS "
+            f"{b['bfo_rms_hz']:.2f} Hz; it crosses the 7th arc at {b['arc7_lat_deg']:.2f}, "
+            f"{b['arc7_lon_deg']:.2f}."
+        )
     rows.append(
         "\nModes whose best fit (lowest BIC) meets both targets: " + (", ".join(met) if met else "none") + ".\n"
     )
-    rows.append("Every optimum of each mode's sweep (one per FL), BTO RMS µs / BFO RMS Hz, and where it crosses the "
-                "7th arc; **bold**: both targets met:\n")  # fmt: skip
+    rows.append(
+        "Every optimum of each mode's sweep (one per FL), BTO RMS µs / BFO RMS Hz, and where it crosses the "
+        "7th arc; **bold**: both targets met:\n"
+    )
     rows.append("| mode | FL 350 | FL 390 | FL 430 |\n|---|---|---|---|")
     for m in doc["modes"]:
         summ = json.loads((folder / m["sweep"]["folder"] / "summary.json").read_text())

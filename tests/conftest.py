@@ -98,8 +98,15 @@ def write_sweep_folder(folder: Path, sols: list[dict], threshold_km: float = 25.
         "setup": "test",
         "boxes": [],
         "threshold_km": threshold_km,
-        "counts": {"starts": len(sols), "done": len(sols), "succeeded": len(sols), "failed": 0, "pending": 0,
-                   "clusters": len(sols), "consistent": len(sols)},
+        "counts": {
+            "starts": len(sols),
+            "done": len(sols),
+            "succeeded": len(sols),
+            "failed": 0,
+            "pending": 0,
+            "clusters": len(sols),
+            "consistent": len(sols),
+        },
         "status_counts": {},
         "interrupted": False,
         "solutions": sols,
@@ -116,7 +123,7 @@ def write_sweep_folder(folder: Path, sols: list[dict], threshold_km: float = 25.
             for k, s in enumerate(sols)
         ],
         "endpoint_spread": tables.endpoint_spread_summary(tables.endpoint_spread(sols, threshold_km)),
-    }  # fmt: skip
+    }
     validate(json.loads(json.dumps(summary)))
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "summary.json").write_text(json.dumps(summary))

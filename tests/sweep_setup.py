@@ -38,8 +38,12 @@ def tiny_problem(**sweep_changes):
     """pleter2016 with fuel off, the weather's policy "raise", and a 2x2x1x1 start box around TTT 13, TK 187,
     M 0.835, FL 390."""
     p = load_problem(PLETER)
-    return replace(p, fuel_constraint="off", weather_out_of_domain="raise",
-                   sweep=replace(p.sweep, starts={"tiny": TINY_BOX}, boxes=("tiny",), **sweep_changes))  # fmt: skip
+    return replace(
+        p,
+        fuel_constraint="off",
+        weather_out_of_domain="raise",
+        sweep=replace(p.sweep, starts={"tiny": TINY_BOX}, boxes=("tiny",), **sweep_changes),
+    )
 
 
 def tiny_toml(folder, ttt_hi=13.5, ttt_step=1.0, tk_step=2.0, timeout_s=300.0, weather=WEATHER_NC, extra=""):

@@ -298,8 +298,17 @@ def test_d_model_is_a_signed_bias_against_an_independent_computation(twin, resul
     for name in ("arc3", "arc5", "call2314", "arc6"):
         t = pings[name]
         lat, lon = twin(t)
-        got = budget_terms_km2_s(np.array([t]), np.array([lat]), np.array([lon]), H_M, np.array([twin.ve]),
-                                 np.array([twin.vn]), d_hz=np.array([0.0]), p0_m=p0, s0_m=s0)["d_model"][0]  # fmt: skip
+        got = budget_terms_km2_s(
+            np.array([t]),
+            np.array([lat]),
+            np.array([lon]),
+            H_M,
+            np.array([twin.ve]),
+            np.array([twin.vn]),
+            d_hz=np.array([0.0]),
+            p0_m=p0,
+            s0_m=s0,
+        )["d_model"][0]
         total, ps_part = _d_model_independent_km2_s(t, lat, lon, twin.ve, twin.vn)
         assert got == pytest.approx(total, rel=1e-6, abs=1e-6), name
         assert total < 0.0 and ps_part < 0.0 and abs(total - ps_part) < 0.15, (name, total, ps_part)
@@ -338,8 +347,14 @@ def test_d_model_is_a_signed_bias_against_an_independent_computation(twin, resul
 # rows they were -37.143, -35.770, -34.419 and -38.668, -37.119, -35.600)
 EXACT_0011_DEG = {0.0: -36.665, 0.4: -35.299, 0.8: -33.956}
 EXACT_0019_DEG = {0.0: -38.122, 0.4: -36.584, 0.8: -35.076}
-TABLE9_CLOCK = {"arc2": "19:41:03", "arc3": "20:41:05", "arc4": "21:41:27", "arc5": "22:41:22", "call2314": "23:14:00",
-                "arc6": "00:11:00"}  # fmt: skip
+TABLE9_CLOCK = {
+    "arc2": "19:41:03",
+    "arc3": "20:41:05",
+    "arc4": "21:41:27",
+    "arc5": "22:41:22",
+    "call2314": "23:14:00",
+    "arc6": "00:11:00",
+}
 
 
 @pytest.fixture(scope="module")
@@ -412,8 +427,9 @@ def test_api_rejects_bad_input(kwargs):
 
 def test_cli_writes_schema_valid_json(tmp_path, capsys):
     out = tmp_path / "out" / "bfo_latitude.json"
-    rc = main(["bfo-latitude", "--lat0", "0,0.4,0.8", "--lon0", "94", "--bfo-bias", "150", "--dt-s", "60",
-                      "-o", str(out)])  # fmt: skip
+    rc = main(
+        ["bfo-latitude", "--lat0", "0,0.4,0.8", "--lon0", "94", "--bfo-bias", "150", "--dt-s", "60", "-o", str(out)]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     for needle in ("lat0 = 0.4 deg N", "arc6", "00:10:59", "v_lat kt", "Tas-style total", f"wrote {out}"):

@@ -121,8 +121,16 @@ def test_solve_example_writes_valid_json(tmp_path):
 def test_infeasible_solve_reports_status_and_writes_nothing(tmp_path):
     out = tmp_path / "solution.json"
     # above FL410 the paper's aircraft has fuel left at t7 even at M0.90: found before IPOPT runs
-    r = run("solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=430,mach=0.87", "--fuel", "hard",
-            "-o", str(out))  # fmt: skip
+    r = run(
+        "solve",
+        "problems/pleter2016.toml",
+        "--start",
+        "ttt=10,tk=189,fl=430,mach=0.87",
+        "--fuel",
+        "hard",
+        "-o",
+        str(out),
+    )
     assert r.returncode == 3
     assert "out of reach" in r.stderr and "kg are left" in r.stderr and "Traceback" not in r.stderr
     assert not out.exists()
@@ -136,8 +144,9 @@ def test_python_api_same_path_as_cli(tmp_path):
     sol = mh370nlp.solve(problem, start="ttt=10,tk=189,fl=400,mach=0.87", weather=str(WEATHER_NC))
     assert isinstance(sol, mh370nlp.Solution) and sol.success
     doc = json.loads(sol.to_json())
-    r = run("solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=400,mach=0.87", "-o",
-            str(tmp_path / "s.json"))  # fmt: skip
+    r = run(
+        "solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=400,mach=0.87", "-o", str(tmp_path / "s.json")
+    )
     assert r.returncode == 0
     cli = json.loads((tmp_path / "s.json").read_text())
     assert doc["epsilon_km"] == pytest.approx(cli["epsilon_km"], abs=1e-6)

@@ -50,10 +50,14 @@ def mode_file(folder: Path, source: str, *, name: str | None = None, changes=())
 def independent_chi2(sol: dict) -> tuple[float, int]:
     """chi2 and n of a joint fit from its residuals and the sigma of the handshake table."""
     table = {h.name: h for h in load_handshakes()}
-    terms = [h["bto_residual_us"] / table[h["name"]].sigma_bto_us for h in sol["handshakes"]
-             if h["used_in_fit"] and h["bto_residual_us"] is not None]  # fmt: skip
-    terms += [h["bfo_residual_hz"] / table[h["name"]].sigma_bfo_hz for h in sol["handshakes"]
-              if h["name"] in BFO_FITTED]  # fmt: skip
+    terms = [
+        h["bto_residual_us"] / table[h["name"]].sigma_bto_us
+        for h in sol["handshakes"]
+        if h["used_in_fit"] and h["bto_residual_us"] is not None
+    ]
+    terms += [
+        h["bfo_residual_hz"] / table[h["name"]].sigma_bfo_hz for h in sol["handshakes"] if h["name"] in BFO_FITTED
+    ]
     terms.append((sol["parameters"]["bfo_bias_hz"] - BIAS_PRIOR_HZ) / BIAS_SIGMA_HZ)
     return sum(t * t for t in terms), len(terms)
 
@@ -66,9 +70,16 @@ def small(tmp_path_factory):
     files = [
         mode_file(folder, "constant-track"),
         mode_file(folder, "great-circle", changes=[('objective = "bto+bfo"', 'objective = "bto"')]),
-        mode_file(folder, "constant-track", name="fuel-short", changes=[('constraint = "off"', 'constraint = "hard"'),
-                  ("fuel_at_acars_kg = 43800.0", "fuel_at_acars_kg = 60000.0")]),
-    ]  # fmt: skip
+        mode_file(
+            folder,
+            "constant-track",
+            name="fuel-short",
+            changes=[
+                ('constraint = "off"', 'constraint = "hard"'),
+                ("fuel_at_acars_kg = 43800.0", "fuel_at_acars_kg = 60000.0"),
+            ],
+        ),
+    ]
     out = folder / "out"
     code = main(["compare", *map(str, files), "-o", str(out), "-j", "1", "-q"])
     return files, out, code
@@ -136,8 +147,9 @@ def test_constant_cas_at_a_held_fl_is_constant_mach(small, tmp_path):
     (m,) = doc["modes"]
     assert m["status"] == "ok" and m["speed"] == "cas"
     assert m["free_parameters"] == ["ttt_min", "tk_deg", "cas_kt", "bfo_bias_hz"]
-    ref = next(x for x in read_document(out / "comparison.json", (COMPARISON_KIND,))["modes"]
-               if x["name"] == "constant-track")  # fmt: skip
+    ref = next(
+        x for x in read_document(out / "comparison.json", (COMPARISON_KIND,))["modes"] if x["name"] == "constant-track"
+    )
     p, q = m["solution"]["parameters"], ref["solution"]["parameters"]
     assert p["ttt_min"] == pytest.approx(q["ttt_min"], abs=1e-3) and p["tk_deg"] == pytest.approx(q["tk_deg"], abs=1e-3)
     assert m["chi2"] == pytest.approx(ref["chi2"], rel=1e-4)
@@ -200,8 +212,10 @@ def test_free_parameters_of_the_mode_problems():
 
 
 def test_rank_modes_orders_by_bic_and_keeps_the_failed():
-    e = [{"name": n, "bic": b, "status": s} for n, b, s in
-         (("a", None, "no-solution"), ("b", 30.0, "ok"), ("c", None, "ok"), ("d", 12.5, "ok"))]  # fmt: skip
+    e = [
+        {"name": n, "bic": b, "status": s}
+        for n, b, s in (("a", None, "no-solution"), ("b", 30.0, "ok"), ("c", None, "ok"), ("d", 12.5, "ok"))
+    ]
     out = compare.rank_modes(e)
     assert [m["name"] for m in out] == ["d", "b", "c", "a"]
     assert [m.get("rank") for m in out] == [1, 2, None, None] and out[1]["delta_bic"] == 17.5
@@ -213,19 +227,26 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, case):
     a = mode_file(tmp_path, "constant-track")
     out = tmp_path / "out"
     (tmp_path / "sub").mkdir()
-    argv = {"same-name": [str(a), str(mode_file(tmp_path / "sub", "constant-track"))],
-            "missing": [str(a), str(tmp_path / "nope.toml")],
-            "bad-name": [str(mode_file(tmp_path, "great-circle", name="a b"))],
-            "output-is-a-file": [str(a)], "none": []}[case]  # fmt: skip
+    argv = {
+        "same-name": [str(a), str(mode_file(tmp_path / "sub", "constant-track"))],
+        "missing": [str(a), str(tmp_path / "nope.toml")],
+        "bad-name": [str(mode_file(tmp_path, "great-circle", name="a b"))],
+        "output-is-a-file": [str(a)],
+        "none": [],
+    }[case]
     if case == "output-is-a-file":
         out.write_text("")
     code = main(["compare", *argv, "-o", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("mh370nlp: error: "), err
     assert out.is_file() if case == "output-is-a-file" else not out.exists()
-    expect = {"same-name": "is also the name of", "missing": "nope.toml: no such file",
-              "bad-name": "cannot name its sweep folder", "output-is-a-file": "is a file, not a folder",
-              "none": "required: PROBLEM"}[case]  # fmt: skip
+    expect = {
+        "same-name": "is also the name of",
+        "missing": "nope.toml: no such file",
+        "bad-name": "cannot name its sweep folder",
+        "output-is-a-file": "is a file, not a folder",
+        "none": "required: PROBLEM",
+    }[case]
     assert expect in err[0] or (case == "none" and "PROBLEM" in err[0]), err[0]
 
 
@@ -249,8 +270,9 @@ def test_interrupt_keeps_the_sweeps_and_writes_no_comparison(tmp_path):
 def test_no_solution_anywhere(tmp_path):
     """Every start fails: each mode is listed with its reason, none ranked (the CLI then exits 3)."""
     files = [mode_file(tmp_path, "constant-track"), mode_file(tmp_path, "great-circle")]
-    res = compare.run_comparison(compare.prepare(files, tmp_path / "o"), tmp_path / "o", jobs=1, quiet=True,
-                                 task=fake_result)  # fmt: skip
+    res = compare.run_comparison(
+        compare.prepare(files, tmp_path / "o"), tmp_path / "o", jobs=1, quiet=True, task=fake_result
+    )
     assert [m["name"] for m in res.modes] == ["constant-track", "great-circle"]
     assert all(m["status"] == "no-solution" and m["reason"].endswith("fake solve") for m in res.modes)
     validate(res.doc)

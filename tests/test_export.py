@@ -168,10 +168,13 @@ def test_checker_catches_faults():
         "features": [
             {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [10.0, 95.0]}},
             {"type": "Feature", "properties": {}, "geometry": {"type": "LineString", "coordinates": [[0, 0]]}},
-            {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, 0],
-                                                                                                  [1, 1]]]}},
+            {
+                "type": "Feature",
+                "properties": {},
+                "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1]]]},
+            },
         ],
-    }  # fmt: skip
+    }
     assert len(rfc7946_errors(bad)) == 4
 
 
@@ -230,8 +233,10 @@ def test_kml_escapes_text(solution_doc, tmp_path):
 
 
 # ------------------------------------------------------------------------------------- CSV
-SOLUTION_HEADER = ("solution_index,epsilon_km,ttt_min,tk_deg,mach,fl,name,time_utc,lat_deg,lon_deg,alt_ft,gs_kt,"
-                   "track_deg,bto_residual_us,arc_distance_km,bfo_residual_hz,fuel_kg")  # fmt: skip
+SOLUTION_HEADER = (
+    "solution_index,epsilon_km,ttt_min,tk_deg,mach,fl,name,time_utc,lat_deg,lon_deg,alt_ft,gs_kt,"
+    "track_deg,bto_residual_us,arc_distance_km,bfo_residual_hz,fuel_kg"
+)
 
 
 def test_csv_of_a_sweep(solution_doc, sweep_dir, tmp_path):
@@ -243,8 +248,17 @@ def test_csv_of_a_sweep(solution_doc, sweep_dir, tmp_path):
     assert [int(r["solution_index"]) for r in rows] == [0] * n + [1] * n
     for r, h in zip(rows[:n], solution_doc["handshakes"], strict=True):
         assert r["name"] == h["name"] and r["time_utc"] == h["time_utc"]
-        for key in ("lat_deg", "lon_deg", "alt_ft", "gs_kt", "track_deg", "fuel_kg", "bto_residual_us",
-                    "arc_distance_km", "bfo_residual_hz"):  # fmt: skip
+        for key in (
+            "lat_deg",
+            "lon_deg",
+            "alt_ft",
+            "gs_kt",
+            "track_deg",
+            "fuel_kg",
+            "bto_residual_us",
+            "arc_distance_km",
+            "bfo_residual_hz",
+        ):
             if h[key] is None:
                 assert r[key] == ""
             else:

@@ -209,8 +209,21 @@ def _synthetic(eps4):
     mesh = np.meshgrid(*axes.values(), indexing="ij")
     n = eps4.size
     z, zn = np.zeros((n, 2)), np.zeros(n)
-    return GridResult(*(m.ravel() for m in mesh), eps4.ravel(), z, zn, zn, z, z, z, zn.astype(bool), ("arc6", "arc7"),
-                      1.0, axes=axes, meta={"flight_time_s": 100.0})  # fmt: skip
+    return GridResult(
+        *(m.ravel() for m in mesh),
+        eps4.ravel(),
+        z,
+        zn,
+        zn,
+        z,
+        z,
+        z,
+        zn.astype(bool),
+        ("arc6", "arc7"),
+        1.0,
+        axes=axes,
+        meta={"flight_time_s": 100.0},
+    )
 
 
 def test_families_use_full_connectivity():

@@ -110,16 +110,35 @@ TOLERANCES = ["solver.tol", "sweep.threshold_km", "fuel.confirmed_within_pct"]
 TOLERANCES += [f"sweep.cluster_tol.{p}" for p in ("ttt_min", "tk_deg", "mach", "fl")]
 WEIGHTS_SIGMAS = ["fuel.soft_weight_per_t2", "satellite.bfo_bias_sigma_hz"]
 COUNTS = ["solver.max_iter", "solver.steps_per_interval", "sweep.retries"]
-OTHER = ["start.lat_deg", "start.lon_deg", "start.track_deg", "turn.bank_deg", "turn.roll_in_s", "turn.roll_out_deg",
-         "cruise.fl", "glide.duration_min", "glide.locus_turn_rates_deg_s[0]", "solver.max_step_s", "sweep.timeout_s",
-         "satellite.bto_bias_us", "satellite.bfo_bias_hz"]  # fmt: skip
+OTHER = [
+    "start.lat_deg",
+    "start.lon_deg",
+    "start.track_deg",
+    "turn.bank_deg",
+    "turn.roll_in_s",
+    "turn.roll_out_deg",
+    "cruise.fl",
+    "glide.duration_min",
+    "glide.locus_turn_rates_deg_s[0]",
+    "solver.max_step_s",
+    "sweep.timeout_s",
+    "satellite.bto_bias_us",
+    "satellite.bfo_bias_hz",
+]
 # TK is unwrapped: -1 deg is a track
-NEGATIVE_IS_FINE = {"start.lat_deg", "start.lon_deg", "glide.locus_turn_rates_deg_s[0]", "satellite.bto_bias_us",
-                    "satellite.bfo_bias_hz", "sweep.bounds.tk_deg.lower"}  # fmt: skip
+NEGATIVE_IS_FINE = {
+    "start.lat_deg",
+    "start.lon_deg",
+    "glide.locus_turn_rates_deg_s[0]",
+    "satellite.bto_bias_us",
+    "satellite.bfo_bias_hz",
+    "sweep.bounds.tk_deg.lower",
+}
 
 # a negative TK is a track (unwrapped), but an upper end of -1 inverts the bounds: the table names the table
-NEGATIVE_FAULT = {k: (k.rsplit(".", 1)[0], "inverted bounds") for k in ("sweep.bounds.tk_deg.upper",
-                                                                        "search.refined.tk_deg.upper")}  # fmt: skip
+NEGATIVE_FAULT = {
+    k: (k.rsplit(".", 1)[0], "inverted bounds") for k in ("sweep.bounds.tk_deg.upper", "search.refined.tk_deg.upper")
+}
 
 ROWS: list[tuple] = []  # (problem, dotted key, value, fault text[, the key the message names])
 for key in BOUNDS + AXES + TOLERANCES + WEIGHTS_SIGMAS + COUNTS + OTHER:
@@ -157,22 +176,57 @@ ROWS += [
     ("constant_tas", "parameters.tas_kt.lower", -5.0, "outside (0, 700]"),
     ("constant_tas", "search.refined.tas_kt.lower", 0.0, "outside (0, 700]"),
     # steps that do not divide their range (16.75 - 5 = 11.75 is not a multiple of 0.5)
-    ("pleter2016", "search.refined.ttt_min", {"lower": 5.0, "upper": 16.75, "step": 0.5}, "does not divide",
-     "search.refined.ttt_min.step"),
-    ("pleter2016", "sweep.starts.refined.tk_deg", {"lower": 184.0, "upper": 192.0, "step": 3.0}, "does not divide",
-     "sweep.starts.refined.tk_deg.step"),
-    ("pleter2016", "search.refined.mach", {"lower": 0.82, "upper": 0.89, "step": 1e-7}, "more than",
-     "search.refined.mach.step"),
+    (
+        "pleter2016",
+        "search.refined.ttt_min",
+        {"lower": 5.0, "upper": 16.75, "step": 0.5},
+        "does not divide",
+        "search.refined.ttt_min.step",
+    ),
+    (
+        "pleter2016",
+        "sweep.starts.refined.tk_deg",
+        {"lower": 184.0, "upper": 192.0, "step": 3.0},
+        "does not divide",
+        "sweep.starts.refined.tk_deg.step",
+    ),
+    (
+        "pleter2016",
+        "search.refined.mach",
+        {"lower": 0.82, "upper": 0.89, "step": 1e-7},
+        "more than",
+        "search.refined.mach.step",
+    ),
     # axes whose values leave the parameter's bounds
-    ("pleter2016", "search.refined.tk_deg", {"lower": 140.0, "upper": 150.0, "step": 1.0},
-     "140 outside the bounds of tk_deg [150, 291]", "search.refined.tk_deg.lower"),
-    ("pleter2016", "sweep.starts.discovery.tk_deg", {"lower": 135.0, "upper": 495.0, "step": 30.0},
-     "495 outside the bounds of tk_deg [111, 471]", "sweep.starts.discovery.tk_deg.upper"),
-    ("pleter2016", "search.refined.ttt_min", {"lower": 30.0, "upper": 45.0, "step": 1.0},
-     "45 outside the bounds of ttt_min [0, 40]", "search.refined.ttt_min.upper"),
+    (
+        "pleter2016",
+        "search.refined.tk_deg",
+        {"lower": 140.0, "upper": 150.0, "step": 1.0},
+        "140 outside the bounds of tk_deg [150, 291]",
+        "search.refined.tk_deg.lower",
+    ),
+    (
+        "pleter2016",
+        "sweep.starts.discovery.tk_deg",
+        {"lower": 135.0, "upper": 495.0, "step": 30.0},
+        "495 outside the bounds of tk_deg [111, 471]",
+        "sweep.starts.discovery.tk_deg.upper",
+    ),
+    (
+        "pleter2016",
+        "search.refined.ttt_min",
+        {"lower": 30.0, "upper": 45.0, "step": 1.0},
+        "45 outside the bounds of ttt_min [0, 40]",
+        "search.refined.ttt_min.upper",
+    ),
     ("pleter2016", "parameters.mach", {"lower": 0.85, "upper": 0.84}, "inverted bounds", "parameters.mach"),
-    ("pleter2016", "parameters.mach", {"lower": 0.80, "upper": 0.84, "start": 0.86}, "0.86 outside [0.8, 0.84]",
-     "parameters.mach.start"),
+    (
+        "pleter2016",
+        "parameters.mach",
+        {"lower": 0.80, "upper": 0.84, "start": 0.86},
+        "0.86 outside [0.8, 0.84]",
+        "parameters.mach.start",
+    ),
     # structure: unknown keys, wrong units, wrong kinds
     ("pleter2016", "turn.bank_rad", 0.4, "wrong unit 'rad': use 'bank_deg' (units are part of key names)"),
     ("pleter2016", "glide.duration_s", 540.0, "wrong unit 's': use 'duration_min'"),
@@ -180,7 +234,7 @@ ROWS += [
     ("pleter2016", "parameters.mach.step", 0.01, "unknown key"),
     ("pleter2016", "cruise.speed", "knots", "is not one of"),
     ("pleter2016", "turn", 5, "expected a table"),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("row", ROWS, ids=[f"{r[1]}={r[2]!r}" for r in ROWS])
@@ -266,8 +320,9 @@ def _weather_target(tmp_path: Path, kind: str) -> Path:
     return target
 
 
-@pytest.mark.parametrize("kind, fault", [("directory", "is a directory"), ("empty", "is empty"),
-                                         ("missing", "no such file")])  # fmt: skip
+@pytest.mark.parametrize(
+    "kind, fault", [("directory", "is a directory"), ("empty", "is empty"), ("missing", "no such file")]
+)
 def test_weather_path_fault_names_weather_path(tmp_path, capsys, monkeypatch, kind, fault):
     monkeypatch.delenv("MH370NLP_WEATHER", raising=False)
     target = _weather_target(tmp_path, kind)

@@ -14,8 +14,19 @@ import pytest
 from .conftest import ROOT
 
 PKG = ROOT / "src" / "mh370nlp"
-LAYER = {"core": 0, "models": 1, "weather": 2, "inputs": 2, "results": 2, "nlp": 3, "search": 4, "bfolat": 4,
-         "export": 5, "plot": 6, "cli": 7}  # fmt: skip
+LAYER = {
+    "core": 0,
+    "models": 1,
+    "weather": 2,
+    "inputs": 2,
+    "results": 2,
+    "nlp": 3,
+    "search": 4,
+    "bfolat": 4,
+    "export": 5,
+    "plot": 6,
+    "cli": 7,
+}
 MAX_LINES = 600
 
 

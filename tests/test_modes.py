@@ -46,16 +46,30 @@ TRUTH = {
     "constant-track": {"ttt_min": 11.0, "tk_deg": 186.0, "speed": 0.825},
     "constant-track-exhaustion-free": {"ttt_min": 11.0, "tk_deg": 186.0, "speed": None},
     "great-circle": {"ttt_min": 11.0, "tk_deg": 188.0, "speed": 0.825},
-    "great-circle-waypoint": {"ttt_min": 11.0, "tk_deg": 188.0, "speed": 0.825, "wp_lat_deg": -45.0,
-                              "wp_lon_deg": 87.5},
+    "great-circle-waypoint": {
+        "ttt_min": 11.0,
+        "tk_deg": 188.0,
+        "speed": 0.825,
+        "wp_lat_deg": -45.0,
+        "wp_lon_deg": 87.5,
+    },
     "constant-heading": {"ttt_min": 11.0, "tk_deg": 188.0, "speed": 0.825},
     "constant-magnetic-heading": {"ttt_min": 11.0, "tk_deg": 190.0, "speed": 0.825},
     "constant-magnetic-track": {"ttt_min": 11.0, "tk_deg": 190.0, "speed": 0.825},
-}  # fmt: skip
+}
 # ... and the same lateral modes at constant TAS (the speed in kt)
-TRUTH.update({f"{name}-tas": {"ttt_min": 11.0, "tk_deg": TRUTH[name]["tk_deg"], "speed": 475.0}
-              for name in ("constant-track", "great-circle", "constant-heading", "constant-magnetic-heading",
-                           "constant-magnetic-track")})  # fmt: skip
+TRUTH.update(
+    {
+        f"{name}-tas": {"ttt_min": 11.0, "tk_deg": TRUTH[name]["tk_deg"], "speed": 475.0}
+        for name in (
+            "constant-track",
+            "great-circle",
+            "constant-heading",
+            "constant-magnetic-heading",
+            "constant-magnetic-track",
+        )
+    }
+)
 PERTURBATION = {"ttt_min": 3.0, "tk_deg": 4.0, "speed": 0.025, "wp_lon_deg": -1.5}
 SPEED_PERTURBATION = {"mach": 0.025, "tas_kt": 12.0}  # the start's speed offset, and 1/5 of it the tolerance
 
@@ -79,9 +93,16 @@ def mode_problem(name: str) -> Problem:
 def params_of(solver: Solver, sol: Solution) -> list[float]:
     """The solution's parameters in the model's order (``param_names``)."""
     prob, P = solver.problem, sol.parameters
-    key = {"ttt_min": "ttt_min", "tk_deg": "tk_unwrapped_deg", "speed": prob.speed_key, "fl": "fl",
-           "speed2": f"{prob.speed_key}_after_change", "speed_change_min": "speed_change_min",
-           "wp_lat_deg": "waypoint_lat_deg", "wp_lon_deg": "waypoint_lon_deg"}  # fmt: skip
+    key = {
+        "ttt_min": "ttt_min",
+        "tk_deg": "tk_unwrapped_deg",
+        "speed": prob.speed_key,
+        "fl": "fl",
+        "speed2": f"{prob.speed_key}_after_change",
+        "speed_change_min": "speed_change_min",
+        "wp_lat_deg": "waypoint_lat_deg",
+        "wp_lon_deg": "waypoint_lon_deg",
+    }
     return [float(P[key[k]]) for k in solver.model.param_names]
 
 
@@ -101,8 +122,16 @@ def synthesise(solver: Solver, params, t_ex_s: float | None, path) -> str:
 def ivp(rates, t0, x0, t_eval):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ref = solve_ivp(lambda t, x: [float(v) for v in rates(t, list(x))], (t0, t_eval[-1]), list(x0),
-                        method="DOP853", rtol=1e-10, atol=1e-9, t_eval=t_eval, max_step=60.0)  # fmt: skip
+        ref = solve_ivp(
+            lambda t, x: [float(v) for v in rates(t, list(x))],
+            (t0, t_eval[-1]),
+            list(x0),
+            method="DOP853",
+            rtol=1e-10,
+            atol=1e-9,
+            t_eval=t_eval,
+            max_step=60.0,
+        )
     assert ref.success, ref.message
     return ref
 
@@ -131,11 +160,13 @@ def ivp_errors_m(solver: Solver, sol: Solution) -> dict[str, float]:
             warnings.simplefilter("ignore")
             g0, q = model.glide_start(t_ex, list(at[t_ex]), p, clamp)
         g0, q = [float(v) for v in g0], [float(v) for v in q]
-        gref = ivp(lambda t, g: model.glide_rates(t, g, q, clamp), t_ex, g0,
-                   [table.by_name(h.name).time_s for h in glide])  # fmt: skip
+        gref = ivp(
+            lambda t, g: model.glide_rates(t, g, q, clamp), t_ex, g0, [table.by_name(h.name).time_s for h in glide]
+        )
         for h, lat, lon, hm in zip(glide, gref.y[0], gref.y[1], gref.y[2], strict=True):
-            out[h.name] = math.hypot(geodesy.geodesic_inverse(h.lat_deg, h.lon_deg, lat, lon)[2],
-                                     h.alt_ft * 0.3048 - hm)  # fmt: skip
+            out[h.name] = math.hypot(
+                geodesy.geodesic_inverse(h.lat_deg, h.lon_deg, lat, lon)[2], h.alt_ft * 0.3048 - hm
+            )
     return out
 
 
@@ -177,8 +208,7 @@ def twin(request, grid, tmp_path_factory) -> Twin:
     path = synthesise(forward, [truth[k] for k in names], t_ex, tmp_path_factory.mktemp(name) / "synthetic.csv")
     solver = Solver(replace(prob, handshakes_path=path), grid)
     offsets = {**PERTURBATION, "speed": SPEED_PERTURBATION[prob.speed_key]}
-    start = {k: truth[k] + (0.0 if k in wp_held or not prob.bounds[k].free else offsets.get(k, 0.0))
-             for k in names}  # fmt: skip
+    start = {k: truth[k] + (0.0 if k in wp_held or not prob.bounds[k].free else offsets.get(k, 0.0)) for k in names}
     sol = solver.solve(start)
     return Twin(name, solver, sol, truth, t_ex)
 
@@ -229,18 +259,40 @@ def test_solution_cites_the_declination(twin):
 # ------------------------------------------------------------------------------ speed modes, vs solve_ivp
 # (mode file, speed mode, speed change, forward parameters by name)
 SPEED_CASES = {
-    "cas-change-constant-track": ("constant-track", "cas", True,
-                                  {"ttt_min": 11.0, "tk_deg": 186.0, "speed": 262.0, "fl": FL, "speed2": 245.0,
-                                   "speed_change_min": 180.0}),
-    "tas-change-waypoint": ("great-circle-waypoint", "tas", True,
-                            {"ttt_min": 11.0, "tk_deg": 188.0, "speed": 480.0, "fl": FL, "speed2": 455.0,
-                             "speed_change_min": 200.0, "wp_lat_deg": -45.0, "wp_lon_deg": 87.5}),
-    "mach-change-great-circle": ("great-circle", "mach", True,
-                                 {"ttt_min": 11.0, "tk_deg": 188.0, "speed": 0.84, "fl": FL, "speed2": 0.80,
-                                  "speed_change_min": 240.0}),
-    "tas-magnetic-heading": ("constant-magnetic-heading", "tas", False,
-                             {"ttt_min": 11.0, "tk_deg": 190.0, "speed": 470.0, "fl": FL}),
-}  # fmt: skip
+    "cas-change-constant-track": (
+        "constant-track",
+        "cas",
+        True,
+        {"ttt_min": 11.0, "tk_deg": 186.0, "speed": 262.0, "fl": FL, "speed2": 245.0, "speed_change_min": 180.0},
+    ),
+    "tas-change-waypoint": (
+        "great-circle-waypoint",
+        "tas",
+        True,
+        {
+            "ttt_min": 11.0,
+            "tk_deg": 188.0,
+            "speed": 480.0,
+            "fl": FL,
+            "speed2": 455.0,
+            "speed_change_min": 200.0,
+            "wp_lat_deg": -45.0,
+            "wp_lon_deg": 87.5,
+        },
+    ),
+    "mach-change-great-circle": (
+        "great-circle",
+        "mach",
+        True,
+        {"ttt_min": 11.0, "tk_deg": 188.0, "speed": 0.84, "fl": FL, "speed2": 0.80, "speed_change_min": 240.0},
+    ),
+    "tas-magnetic-heading": (
+        "constant-magnetic-heading",
+        "tas",
+        False,
+        {"ttt_min": 11.0, "tk_deg": 190.0, "speed": 470.0, "fl": FL},
+    ),
+}
 SPEED_BOUNDS = {"mach": (0.70, 0.90), "tas": (350.0, 550.0), "cas": (200.0, 330.0)}
 
 
@@ -314,14 +366,28 @@ def gc_path(name: str, fl: float, p_extra: list, x0: list, n: int):
     weather = Calm()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ref = solve_ivp(lambda t, x: [float(v) for v in model.rates(t, list(x), p, weather)], (t0, t0 + dt[-1]), x0,
-                        method="DOP853", rtol=1e-12, atol=1e-10, t_eval=t0 + dt)  # fmt: skip
+        ref = solve_ivp(
+            lambda t, x: [float(v) for v in model.rates(t, list(x), p, weather)],
+            (t0, t0 + dt[-1]),
+            x0,
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-10,
+            t_eval=t0 + dt,
+        )
     assert ref.success
     return dt, ref.y[0], ref.y[1]
 
 
-@pytest.mark.parametrize("lat0, lon0, course", [(6.604166667, 96.553888889, 188.0), (6.604166667, 96.553888889, 135.0),
-                                                (-40.0, 60.0, 100.0), (-20.0, 100.0, 250.0)])  # fmt: skip
+@pytest.mark.parametrize(
+    "lat0, lon0, course",
+    [
+        (6.604166667, 96.553888889, 188.0),
+        (6.604166667, 96.553888889, 135.0),
+        (-40.0, 60.0, 100.0),
+        (-20.0, 100.0, 250.0),
+    ],
+)
 def test_great_circle_on_a_course_is_the_geodesic(lat0, lon0, course):
     """At sea level the ground speed is the TAS: the point after time t is pyproj's geodesic point at distance
     TAS t on the initial course (along and across track), at every tenth of 5000 km.  The issue asks 1 km; the
@@ -384,9 +450,13 @@ def test_direct_to_bearing_is_the_geodesic_azimuth():
 # ------------------------------------------------------------------------------------------- declination
 # WMM2010 report (NOAA/BGS, Maus et al. 2010), table of test values at height 0: declination (deg)
 WMM2010_TEST_VALUES = [
-    (2010.0, 80.0, 0.0, -6.13), (2010.0, 0.0, 120.0, 0.97), (2010.0, -80.0, 240.0, 70.21),
-    (2012.5, 80.0, 0.0, -5.21), (2012.5, 0.0, 120.0, 0.88), (2012.5, -80.0, 240.0, 70.04),
-]  # fmt: skip
+    (2010.0, 80.0, 0.0, -6.13),
+    (2010.0, 0.0, 120.0, 0.97),
+    (2010.0, -80.0, 240.0, 70.21),
+    (2012.5, 80.0, 0.0, -5.21),
+    (2012.5, 0.0, 120.0, 0.88),
+    (2012.5, -80.0, 240.0, 70.04),
+]
 
 
 @pytest.mark.parametrize("year, lat, lon, d", WMM2010_TEST_VALUES)

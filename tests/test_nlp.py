@@ -52,8 +52,16 @@ def test_a_shooting_matches_solve_ivp(solved, grid):
     t_eval = [solver.table.by_name(h.name).time_s for h in times]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ref = solve_ivp(f, (solver.problem.t0_s, t_eval[-1]), x0, method="DOP853", rtol=1e-10, atol=1e-9,
-                        t_eval=t_eval, max_step=60.0)  # fmt: skip
+        ref = solve_ivp(
+            f,
+            (solver.problem.t0_s, t_eval[-1]),
+            x0,
+            method="DOP853",
+            rtol=1e-10,
+            atol=1e-9,
+            t_eval=t_eval,
+            max_step=60.0,
+        )
     assert ref.success
     for h, lat, lon in zip(times, ref.y[0], ref.y[1], strict=True):
         _, _, d = geodesy.geodesic_inverse(h.lat_deg, h.lon_deg, lat, lon)

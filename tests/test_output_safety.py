@@ -135,8 +135,17 @@ def test_a_failed_solve_removes_the_earlier_output(tmp_path, capsys):
     out = tmp_path / "solution.json"
     earlier = {"kind": "mh370nlp.solution", "note": "from an earlier run"}
     out.write_text(json.dumps(earlier))
-    argv = ["solve", "problems/pleter2016.toml", "--start", "ttt=10,tk=189,fl=430,mach=0.87", "--fuel", "hard",
-            "-q", "-o", str(out)]  # fmt: skip
+    argv = [
+        "solve",
+        "problems/pleter2016.toml",
+        "--start",
+        "ttt=10,tk=189,fl=430,mach=0.87",
+        "--fuel",
+        "hard",
+        "-q",
+        "-o",
+        str(out),
+    ]
     cwd = os.getcwd()
     os.chdir(ROOT)
     try:
@@ -185,11 +194,17 @@ def test_plot_without_matplotlib_in_a_fresh_process(tmp_path, solution_file):
     code = (
         "import sys; sys.modules['matplotlib'] = None; from mh370nlp.cli.main import main; sys.exit(main(sys.argv[1:]))"
     )
-    r = subprocess.run([sys.executable, "-c", code, "plot", str(solution_file), "-o", str(tmp_path / "f.png")],
-                       capture_output=True, text=True, cwd=ROOT, timeout=300)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-c", code, "plot", str(solution_file), "-o", str(tmp_path / "f.png")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert r.returncode == 2, r.stderr
     assert r.stderr.strip() == PLOT_HINT and "Traceback" not in r.stderr
     # the other commands do not need the extra
-    r = subprocess.run([sys.executable, "-c", code, "arcs", "--lat=-34"], capture_output=True, text=True, cwd=ROOT,
-                       timeout=300)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-c", code, "arcs", "--lat=-34"], capture_output=True, text=True, cwd=ROOT, timeout=300
+    )
     assert r.returncode == 0 and "BTO arcs" in r.stdout

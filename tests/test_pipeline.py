@@ -163,8 +163,10 @@ def test_covariance_against_finite_differences_on_a_twin(tmp_path):
     s0 = Solver(problem, fl_fixed=390.0)
     res0 = s0.nlp.evaluate(truth)
     pts = s0.nlp.points_of(truth, res0.nodes_x, res0.tail_x, res0.descent_x, Trajectory(s0.nlp, res0).glide_q)
-    synth = {o.name: {"bto_us": float(bto.bto_us_geodetic(o.time_s, pt.lat_deg, pt.lon_deg, pt.h_m))}
-             for o, pt in zip(s0.setup.observations, pts, strict=True)}  # fmt: skip
+    synth = {
+        o.name: {"bto_us": float(bto.bto_us_geodetic(o.time_s, pt.lat_deg, pt.lon_deg, pt.h_m))}
+        for o, pt in zip(s0.setup.observations, pts, strict=True)
+    }
     twin = replace(problem, handshakes_path=str(write_handshakes(tmp_path / "twin.csv", synth)))
     solver = Solver(twin, fl_fixed=390.0)
     sol = solver.solve({"ttt_min": 12.0, "tk_deg": 188.0, "speed": 0.84, "fl": 390.0})
@@ -173,8 +175,16 @@ def test_covariance_against_finite_differences_on_a_twin(tmp_path):
     assert unc["parameters"] == ["ttt_min", "tk_deg", "mach"] and unc["chi2"] < 1e-3
     nlp = solver.nlp
     like = likelihood_residuals(nlp.residuals)
-    q = np.array([sol.parameters["ttt_min"], sol.parameters["tk_unwrapped_deg"], sol.parameters["mach"], 390.0,
-                  nlp.default_t_ex(), nlp.bfo_bias_prior_hz])  # fmt: skip
+    q = np.array(
+        [
+            sol.parameters["ttt_min"],
+            sol.parameters["tk_unwrapped_deg"],
+            sol.parameters["mach"],
+            390.0,
+            nlp.default_t_ex(),
+            nlp.bfo_bias_prior_hz,
+        ]
+    )
     free, _ = free_parameters(nlp, q)
     assert [variable_names(nlp)[i] for i in free] == ["ttt_min", "tk_deg", "speed"]
 
@@ -275,8 +285,10 @@ def test_a_hypothesis_the_screen_cannot_fly_is_one_line(tmp_path, capsys, mode):
 
     for method in ("pipeline", "grid"):
         out = tmp_path / method
-        assert main(["sweep", str(ROOT / "problems" / "modes" / f"{mode}.toml"), "-o", str(out), "--method", method,
-                     "-q"]) == 2  # fmt: skip
+        assert (
+            main(["sweep", str(ROOT / "problems" / "modes" / f"{mode}.toml"), "-o", str(out), "--method", method, "-q"])
+            == 2
+        )
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("mh370nlp: error:") and "--method nlp" in err[0], err
         assert not out.exists()

@@ -185,8 +185,14 @@ def test_sweep_figure_draws_the_density_along_the_7th_arc(sweep_dir):
     doc = json.loads(path.read_text())
     edges = [round(-39.5 + 0.1 * i, 1) for i in range(11)]
     prob = [0.0, 0.02, 0.05, 0.1, 0.2, 0.26, 0.2, 0.1, 0.05, 0.02]
-    dens = {"bins_lat_deg": edges, "probability": prob, "median_lat_deg": -38.95, "interval_50_deg": [-39.1, -38.8],
-            "interval_90_deg": [-39.3, -38.6], "interval_95_deg": [-39.35, -38.55]}  # fmt: skip
+    dens = {
+        "bins_lat_deg": edges,
+        "probability": prob,
+        "median_lat_deg": -38.95,
+        "interval_50_deg": [-39.1, -38.8],
+        "interval_90_deg": [-39.3, -38.6],
+        "interval_95_deg": [-39.35, -38.55],
+    }
     doc["arc7_density"] = {**dens, "fuel_confirmed": {**dens, "probability_mass": 0.3}}
     path.write_text(json.dumps(doc))
     fig = plot.plot_file(sweep_dir)

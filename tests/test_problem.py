@@ -39,16 +39,24 @@ FAULTS = [
     ("[turn]\nbank_deg = 25.0", "[turn]\nbank_deg = 25.0\nbank_rate = 3.0", "turn.bank_rate", "unknown key"),
     ("[turn]\nbank_deg = 25.0", "[turn]\nbank_rad = 0.4", "turn.bank_rad", "wrong unit"),
     ("bank_deg = 25.0", 'bank_deg = "25 deg"', "turn.bank_deg", "expected a number"),
-    ("ttt_min = { lower = 0.0, upper = 40.0", "ttt_min = { lower = 50.0, upper = 40.0", "parameters.ttt_min",
-     "inverted bounds"),
+    (
+        "ttt_min = { lower = 0.0, upper = 40.0",
+        "ttt_min = { lower = 50.0, upper = 40.0",
+        "parameters.ttt_min",
+        "inverted bounds",
+    ),
     ('time_utc = "18:22:00"', 'time_utc = "04:00:00"', "start.time_utc", "ephemeris"),
     ('time_utc = "18:22:00"', 'time_utc = "18:22"  \nfoo = 1', "start.foo", "unknown key"),
     ('speed = "mach"', 'speed = "knots"', "cruise.speed", "not one of"),
     ("duration_min = 9.0", "duration_min = 40.0", "glide.duration_min", "ephemeris"),
     ("duration_min = 9.0", "duration_min = 90.0", "glide.duration_min", "outside (0, 60]"),
-    ("mach = { lower = 0.82, upper = 0.89, step = 0.01 }", "mach = { lower = 0.82, upper = 0.89, step = 0.0 }",
-     "search.refined.mach.step", "outside (0, "),
-]  # fmt: skip
+    (
+        "mach = { lower = 0.82, upper = 0.89, step = 0.01 }",
+        "mach = { lower = 0.82, upper = 0.89, step = 0.0 }",
+        "search.refined.mach.step",
+        "outside (0, ",
+    ),
+]
 
 
 @pytest.mark.parametrize("old, new, key, fault", FAULTS)
@@ -69,8 +77,13 @@ def test_bad_file_writes_nothing(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(PLETER.read_text().replace("[turn]\nbank_deg = 25.0", "[turn]\nbank_rad = 0.4"))
     out = tmp_path / "out.json"
-    r = subprocess.run([sys.executable, "-m", "mh370nlp", "solve", str(bad), "-o", str(out)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=300)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "mh370nlp", "solve", str(bad), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "turn.bank_rad" in r.stderr and "Traceback" not in r.stderr
     assert not out.exists()

@@ -44,8 +44,18 @@ def test_every_numeric_key_has_type_range_unit_and_description():
 
 
 def test_the_units_in_descriptions_agree_with_the_key_names():
-    suffix_unit = {"_deg": "[deg]", "_min": "[min]", "_s": "[s]", "_kt": "[kt]", "_km": "[km]", "_us": "[us]",
-                   "_hz": "[Hz]", "_pct": "[%]", "_per_t2": "[km^2/t^2]", "_deg_s": "[deg/s]"}  # fmt: skip
+    suffix_unit = {
+        "_deg": "[deg]",
+        "_min": "[min]",
+        "_s": "[s]",
+        "_kt": "[kt]",
+        "_km": "[km]",
+        "_us": "[us]",
+        "_hz": "[Hz]",
+        "_pct": "[%]",
+        "_per_t2": "[km^2/t^2]",
+        "_deg_s": "[deg/s]",
+    }
     checked = 0
     for path, node in _numeric_properties(problem_json_schema()):
         key = path.rsplit(".", 1)[-1]
@@ -67,8 +77,13 @@ def test_shipped_problems_validate_against_the_schema(name):
 def test_schema_refuses_what_the_model_refuses():
     doc = tomllib.loads((ROOT / "problems" / "pleter2016.toml").read_text())
     validator = jsonschema.Draft202012Validator(problem_json_schema())
-    for section, key, bad in [("turn", "bank_deg", 90.0), ("turn", "bank_rad", 0.4), ("solver", "max_iter", 10.5),
-                              ("cruise", "speed", "knots"), ("start", "lat_deg", 91.0)]:  # fmt: skip
+    for section, key, bad in [
+        ("turn", "bank_deg", 90.0),
+        ("turn", "bank_rad", 0.4),
+        ("solver", "max_iter", 10.5),
+        ("cruise", "speed", "knots"),
+        ("start", "lat_deg", 91.0),
+    ]:
         d = json.loads(json.dumps(doc))
         d[section][key] = bad
         assert not validator.is_valid(d), (section, key)

@@ -192,8 +192,13 @@ def test_calibrate_recovers_a_known_aircraft(tmp_path, capsys):
 
     paper = {"cd0": 0.013, "k2": 0.047, "ff_mass_kg_h_per_kg": 0.004923, "density_temperature": "isa"}
     problem = replace(load_problem(PLETER), aircraft=replace(load_problem(PLETER).aircraft, **paper))
-    params = [[7.1667, 191.0, 0.87, 380.0], [10.8333, 189.0, 0.84, 340.0], [12.6667, 187.0, 0.87, 430.0],
-              [13.4167, 187.0, 0.86, 400.0], [14.9167, 186.0, 0.86, 410.0]]  # fmt: skip
+    params = [
+        [7.1667, 191.0, 0.87, 380.0],
+        [10.8333, 189.0, 0.84, 340.0],
+        [12.6667, 187.0, 0.87, 430.0],
+        [13.4167, 187.0, 0.86, 400.0],
+        [14.9167, 186.0, 0.86, 410.0],
+    ]
     probe = _rows_csv(tmp_path / "probe.csv", params, [0.0] * len(params))
     truth = FuelErrorModel(problem, Solver(problem).weather, read_rows(probe, problem), ("cd0", "k2"))
     errors = truth.fuel_error_s([0.016, 0.038])
@@ -203,8 +208,21 @@ def test_calibrate_recovers_a_known_aircraft(tmp_path, capsys):
     text = re.sub(r"^ff_mass_kg_h_per_kg = \S+", "ff_mass_kg_h_per_kg = 0.004923", text, flags=re.M)
     src.write_text(re.sub(r'^density_temperature = "real"', 'density_temperature = "isa"', text, flags=re.M))
     out = tmp_path / "sub" / "calibrated.toml"
-    assert main(["calibrate", str(src), "--against", str(_rows_csv(tmp_path / "t.csv", params, errors)),
-                 "--fit", "cd0,k2", "-o", str(out)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "calibrate",
+                str(src),
+                "--against",
+                str(_rows_csv(tmp_path / "t.csv", params, errors)),
+                "--fit",
+                "cd0,k2",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "fitted cd0, k2" in printed and "RMS" in printed and f"wrote {out}" in printed
     cal = load_problem(out)
@@ -216,8 +234,17 @@ def test_calibrated_text_keeps_the_file_and_rewrites_the_section():
     from mh370nlp.nlp.calibrate import CalibrationResult
 
     rows = read_rows(TABLE7, load_problem(PLETER))
-    res = CalibrationResult(("cd0",), {"cd0": 0.013}, {"cd0": 0.0159}, np.ones(len(rows)), np.zeros(len(rows)),
-                            rows.fuel_error_s, rows, "ok", 3)  # fmt: skip
+    res = CalibrationResult(
+        ("cd0",),
+        {"cd0": 0.013},
+        {"cd0": 0.0159},
+        np.ones(len(rows)),
+        np.zeros(len(rows)),
+        rows.fuel_error_s,
+        rows,
+        "ok",
+        3,
+    )
     text = "name = 'x'\n[aircraft]\ncd0 = 0.013  # paper Table 5\nk2 = 0.047\n[solver]\nmax_iter = 10\n"
     new = calibrated_problem_text(text, res)
     assert "cd0 = 0.0159  # paper Table 5" in new and "k2 = 0.047" in new and "[solver]\nmax_iter = 10" in new

@@ -291,8 +291,13 @@ def test_worker_checks_the_weather_it_opens(tmp_path):
     p = tiny_problem()
     st = starts.start_grid(p)[0]
     inputs = fingerprint.input_files(p, str(WEATHER_NC), "e" * 64).to_dict()
-    task = {"problem": p, "inputs": inputs, "setup": "weather-check", "overrides": {},
-            "start": {"id": st.id, "box": st.box, "params": st.params}}  # fmt: skip
+    task = {
+        "problem": p,
+        "inputs": inputs,
+        "setup": "weather-check",
+        "overrides": {},
+        "start": {"id": st.id, "box": st.box, "params": st.params},
+    }
     with pytest.raises(fingerprint.InputChanged, match=r"weather file changed during the run .*eeeeeeeeeeee"):
         multistart.solve_start(task)
 
@@ -313,8 +318,10 @@ def test_outside_weather_is_its_own_status(tmp_path):
     """A trajectory that leaves the weather grid: status outside-weather (permanent), counted apart."""
     w = _cropped_weather(tmp_path, -36.0)
     p = tiny_problem()
-    p = replace(p, sweep=replace(p.sweep, starts={"one": {**p.sweep.starts["tiny"], "tk_deg": Axis(187, 187, 1)}},
-                                 boxes=("one",)))  # fmt: skip
+    p = replace(
+        p,
+        sweep=replace(p.sweep, starts={"one": {**p.sweep.starts["tiny"], "tk_deg": Axis(187, 187, 1)}}, boxes=("one",)),
+    )
     res = run_sweep(p, tmp_path / "out", weather=w, jobs=1, quiet=True)
     recs = lines(tmp_path / "out" / "runs.jsonl")
     assert [r["status"] for r in recs] == ["outside-weather", "outside-weather"]
@@ -371,8 +378,14 @@ def test_dask_workers_see_a_changed_weather_file(tmp_path):
     w = tmp_path / "w.nc"
     shutil.copy(WEATHER_NC, w)
     p = tiny_problem()
-    p = replace(p, sweep=replace(p.sweep, starts={"one": {**p.sweep.starts["tiny"], "ttt_min": Axis(13, 13, 1),
-                                                           "tk_deg": Axis(187, 187, 1)}}, boxes=("one",)))  # fmt: skip
+    p = replace(
+        p,
+        sweep=replace(
+            p.sweep,
+            starts={"one": {**p.sweep.starts["tiny"], "ttt_min": Axis(13, 13, 1), "tk_deg": Axis(187, 187, 1)}},
+            boxes=("one",),
+        ),
+    )
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
         first = run_sweep(p, tmp_path / "a", weather=w, dask=cl.scheduler_address, quiet=True)
         with xr.open_dataset(WEATHER_NC) as ds:
@@ -458,8 +471,12 @@ def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_grid_method_with_the_real_grid_search(tmp_path):
     pytest.importorskip("mh370nlp.search.grid")
-    box = {"ttt_min": Axis(13.0, 13.5, 0.5), "tk_deg": Axis(187.0, 188.0, 1.0), "mach": Axis(0.83, 0.84, 0.01),
-           "fl": Axis(390.0, 390.0, 10.0)}  # fmt: skip
+    box = {
+        "ttt_min": Axis(13.0, 13.5, 0.5),
+        "tk_deg": Axis(187.0, 188.0, 1.0),
+        "mach": Axis(0.83, 0.84, 0.01),
+        "fl": Axis(390.0, 390.0, 10.0),
+    }
     problem = replace(tiny_problem(), search={"tiny": box})
     res = gridmethod.run_grid(problem, tmp_path / "grid", weather=WEATHER_NC, boxes=["tiny"])
     doc = json.loads((tmp_path / "grid" / "summary.json").read_text())

@@ -50,8 +50,9 @@ def test_stage_retries_transient_faults_and_records_the_rest(tmp_path):
     attempted exactly as often as the rules say (counted by the fault function in marker files)."""
     m = tmp_path / "marks"
     m.mkdir()
-    fn = functools.partial(sweep_faults.faulty_echo, marker_dir=str(m), crash_on=("t1",), sleep_on=("t2",),
-                           raise_on=("t3",), sleep_s=60.0)  # fmt: skip
+    fn = functools.partial(
+        sweep_faults.faulty_echo, marker_dir=str(m), crash_on=("t1",), sleep_on=("t2",), raise_on=("t3",), sleep_s=60.0
+    )
     always_crash = functools.partial(sweep_faults.faulty_echo, marker_dir=str(m), crash_on=("t4",), times=99)
     tasks = _echo_stage(6, fn).tasks
     rest = driver.Stage("rest", [t for t in tasks if t.id != "t4"], fn, 4.0, 1)
@@ -63,7 +64,13 @@ def test_stage_retries_transient_faults_and_records_the_rest(tmp_path):
     assert time.monotonic() - t0 < 90
     recs = {r["id"]: r for r in lines(tmp_path / "runs.jsonl")}
     assert {i: r["status"] for i, r in recs.items()} == {
-        "t0": "ok", "t1": "ok", "t2": "ok", "t3": "error", "t4": "worker-died", "t5": "ok"}  # fmt: skip
+        "t0": "ok",
+        "t1": "ok",
+        "t2": "ok",
+        "t3": "error",
+        "t4": "worker-died",
+        "t5": "ok",
+    }
     assert recs["t3"]["error"] == "RuntimeError: injected fault on t3" and recs["t3"]["attempts"] == 1
     assert (recs["t1"]["attempts"], recs["t2"]["attempts"], recs["t4"]["attempts"]) == (2, 2, 2)
     assert "worker process died (exit code 1)" in recs["t4"]["error"]
@@ -76,8 +83,13 @@ def test_stage_retries_transient_faults_and_records_the_rest(tmp_path):
     seen = []
     run = driver.run_stage(_echo_stage(6, sweep_faults.echo), again, driver_in_process(seen), log=lambda msg: None)
     assert seen == ["t4"] and run.skipped == 5
-    run = driver.run_stage(_echo_stage(6, sweep_faults.echo), store.Streams(tmp_path, "s1"), driver_in_process(seen),
-                           retry_failed=True, log=lambda msg: None)  # fmt: skip
+    run = driver.run_stage(
+        _echo_stage(6, sweep_faults.echo),
+        store.Streams(tmp_path, "s1"),
+        driver_in_process(seen),
+        retry_failed=True,
+        log=lambda msg: None,
+    )
     assert seen == ["t4", "t3"]
 
 
@@ -147,8 +159,15 @@ def test_transient_failures_rerun_on_resume_permanent_ones_with_retry_failed(tmp
     problem = tiny_problem(timeout_s=5.0, retries=0)
     ids = _ids(problem)
     died, slow, bad, fake = ids
-    fn = functools.partial(sweep_faults.faulty, marker_dir=str(tmp_path), crash_on=(died,), sleep_on=(slow,),
-                           raise_on=(bad,), times=99, real=False)  # fmt: skip
+    fn = functools.partial(
+        sweep_faults.faulty,
+        marker_dir=str(tmp_path),
+        crash_on=(died,),
+        sleep_on=(slow,),
+        raise_on=(bad,),
+        times=99,
+        real=False,
+    )
     out = tmp_path / "out"
     first = run_sweep(problem, out, weather=WEATHER_NC, jobs=2, quiet=True, task=fn)
     status = {r["id"]: r["status"] for r in first.records}
@@ -226,8 +245,14 @@ def _wait_for(cond, timeout_s: float, what: str) -> None:
 def _start_faulty_sweep(tmp_path, toml, out, config, jobs=2):
     args = ["sweep", str(toml), "-o", str(out), "-j", str(jobs), "--weather", str(WEATHER_NC), "--method", "nlp"]
     cfg = json.dumps({"marker_dir": str(tmp_path), **config})
-    proc = subprocess.Popen([*FAULTS, cfg, *args], cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"},
-                            text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    proc = subprocess.Popen(
+        [*FAULTS, cfg, *args],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     return proc, args
 
 

@@ -187,8 +187,9 @@ def test_digest_is_that_of_the_file_and_checked(tmp_path, grid):
     assert grid.sha256 == digest
     assert open_weather(GDAS, sha256=digest.upper()).sha256 == digest
     other = "0" * 64
-    msg = assert_file_fault(GDAS, f"changed since its digest {other[:12]}... was taken (now {digest[:12]}...)",
-                            sha256=other)  # fmt: skip
+    msg = assert_file_fault(
+        GDAS, f"changed since its digest {other[:12]}... was taken (now {digest[:12]}...)", sha256=other
+    )
     assert "\n" not in msg
 
 
@@ -232,7 +233,12 @@ def test_local_workers_get_the_grid_without_reading_it(grid):
         for k in ("times_s", "pressures_hpa", "lats_deg", "lons_deg", "u_ms", "v_ms", "t_k"):
             assert np.array_equal(getattr(back, k), getattr(clamp, k))
         assert (back.path, back.sha256, back.method, back.out_of_domain, back.notes) == (
-            clamp.path, clamp.sha256, clamp.method, clamp.out_of_domain, clamp.notes)  # fmt: skip
+            clamp.path,
+            clamp.sha256,
+            clamp.method,
+            clamp.out_of_domain,
+            clamp.notes,
+        )
         pool = LocalPool(1, "spawn", setup)
         try:
             args = {"path": str(clamp.path), "sha256": clamp.sha256}

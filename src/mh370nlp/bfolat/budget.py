@@ -49,8 +49,9 @@ TAS2015_BUDGET_KM2_S = {
 """The magnitudes Tas (2015) states for his error budget (km^2/s), for comparison only; nothing computes with them."""
 
 
-def budget_terms_km2_s(t_s, lat_deg, lon_deg, h_m, ve_m_s, vn_m_s, *, d_hz, p0_m, s0_m, eph=None,
-                       origin=OS_TAS_ECEF_M) -> dict[str, np.ndarray]:  # fmt: skip
+def budget_terms_km2_s(
+    t_s, lat_deg, lon_deg, h_m, ve_m_s, vn_m_s, *, d_hz, p0_m, s0_m, eph=None, origin=OS_TAS_ECEF_M
+) -> dict[str, np.ndarray]:
     """The approximation terms of the p_z equation along a path (km^2/s), signed so that the exact equation is
     ``p_z v_sz + s_z v_pz = R + ignored + p0_approx + fixed_ps_xy + d_model + d_fit``.
 
@@ -120,15 +121,29 @@ def _cumtrapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def error_budget(t_s, lat_deg, lon_deg, v_north_m_s, dz_dlat_m, *, h_m: float, d_hz, rms_resid_hz: float, p0_m,
-                 s0_m, eph: Ephemeris, origin) -> ErrorBudget:  # fmt: skip
+def error_budget(
+    t_s,
+    lat_deg,
+    lon_deg,
+    v_north_m_s,
+    dz_dlat_m,
+    *,
+    h_m: float,
+    d_hz,
+    rms_resid_hz: float,
+    p0_m,
+    s0_m,
+    eph: Ephemeris,
+    origin,
+) -> ErrorBudget:
     """The budget along the reconstructed path ``(lat_deg, lon_deg)(t_s)``: its east speed from the longitude's
     rate, its north speed ``v_north_m_s``; ``dz_dlat_m`` is ``dp_z/dlat`` (m per deg) along it."""
     lon_u = np.degrees(np.unwrap(np.radians(lon_deg))) if not np.any(np.isnan(lon_deg)) else lon_deg
     dlon_dt = np.gradient(lon_u, t_s) if len(t_s) > 2 else np.zeros_like(lon_deg)
     ve = dlon_dt * DEG * (geodesy.prime_vertical_radius_m(lat_deg) + h_m) * np.cos(lat_deg * DEG)
-    bt = budget_terms_km2_s(t_s, lat_deg, lon_deg, h_m, ve, v_north_m_s, d_hz=d_hz, p0_m=p0_m, s0_m=s0_m, eph=eph,
-                            origin=tuple(origin))  # fmt: skip
+    bt = budget_terms_km2_s(
+        t_s, lat_deg, lon_deg, h_m, ve, v_north_m_s, d_hz=d_hz, p0_m=p0_m, s0_m=s0_m, eph=eph, origin=tuple(origin)
+    )
     terms = np.array([bt["ignored"], bt["p0_approx"], bt["fixed_ps_xy"]])
     band_total = np.sum(np.abs(terms), axis=0)
     signed = np.sum(terms, axis=0) + bt["d_model"]

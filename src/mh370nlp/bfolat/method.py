@@ -324,14 +324,40 @@ def _series_longitudes(series_t, lat_deg, bto_fn, h_m: float, eph) -> np.ndarray
     return lon_s
 
 
-def _make_run(*, lat0, lon0, bias, h_m, eph, origin, t0, grid, z, slope, trunc, sig_b, fit, rms_resid, series_t,
-              hs_pings, bto_fn, p0, s0, warnings_) -> BfoLatitudeRun:  # fmt: skip
+def _make_run(
+    *,
+    lat0,
+    lon0,
+    bias,
+    h_m,
+    eph,
+    origin,
+    t0,
+    grid,
+    z,
+    slope,
+    trunc,
+    sig_b,
+    fit,
+    rms_resid,
+    series_t,
+    hs_pings,
+    bto_fn,
+    p0,
+    s0,
+    warnings_,
+) -> BfoLatitudeRun:
     from scipy.interpolate import CubicHermiteSpline  # here: scipy.interpolate costs every process 0.3 s
 
     trunc_spline = CubicHermiteSpline(grid, trunc, np.gradient(trunc, grid))
-    ser = _latitude_block(hermite_at(grid, z, slope, series_t),
-                          hermite_at(grid, slope, np.gradient(slope, grid, axis=0), series_t),
-                          trunc_spline(series_t), origin=origin, h_m=h_m, sig_b=sig_b)  # fmt: skip
+    ser = _latitude_block(
+        hermite_at(grid, z, slope, series_t),
+        hermite_at(grid, slope, np.gradient(slope, grid, axis=0), series_t),
+        trunc_spline(series_t),
+        origin=origin,
+        h_m=h_m,
+        sig_b=sig_b,
+    )
     i_hs = np.searchsorted(grid, np.array([p.time_s for p in hs_pings]) - 1e-6)
     hsb = _latitude_block(z[i_hs], slope[i_hs], trunc[i_hs], origin=origin, h_m=h_m, sig_b=sig_b)
 
@@ -340,8 +366,20 @@ def _make_run(*, lat0, lon0, bias, h_m, eph, origin, t0, grid, z, slope, trunc, 
         warnings_.append(f"lat0 {lat0:g}: the BTO arcs miss lat(t) at {int(np.sum(np.isnan(lon_s)))} series times")
 
     d_s = fit(series_t)
-    b = error_budget(series_t, ser["lat"], lon_s, ser["v_north"], ser["dzdlat"], h_m=h_m, d_hz=d_s,
-                     rms_resid_hz=rms_resid, p0_m=p0, s0_m=s0, eph=eph, origin=origin)  # fmt: skip
+    b = error_budget(
+        series_t,
+        ser["lat"],
+        lon_s,
+        ser["v_north"],
+        ser["dzdlat"],
+        h_m=h_m,
+        d_hz=d_s,
+        rms_resid_hz=rms_resid,
+        p0_m=p0,
+        s0_m=s0,
+        eph=eph,
+        origin=origin,
+    )
     lat_err = b.lat_err_model_deg + ser["trunc"]
     series = [
         {

@@ -82,8 +82,9 @@ def add_arcs_parser(sub) -> None:
         "(write negative latitudes with '=': --lat=-30,-34,-38).",
     )
     a.add_argument("--lat", type=numbers(-90.0, 90.0), required=True, help="latitudes, deg N, comma-separated")
-    a.add_argument("--alt-ft", type=number(0.0, 50000.0), default=0.0, help="height of the arc surface, ft "
-                   "(default 0; 0-50000)")  # fmt: skip
+    a.add_argument(
+        "--alt-ft", type=number(0.0, 50000.0), default=0.0, help="height of the arc surface, ft (default 0; 0-50000)"
+    )
     a.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
     a.add_argument("--select", default=None, help='handshakes to use, e.g. "arcs 2-7" (default: one per arc)')
     a.add_argument(

@@ -80,8 +80,12 @@ def add_bfolat_parser(sub) -> None:
         metavar="S",
         help="integration step, s, in (0, 3600] (default 60)",
     )
-    b.add_argument("--alt-ft", type=number(0.0, 50000.0), default="35000",
-                   help="aircraft height, ft, in [0, 50000] (default 35000 = 10668 m)")  # fmt: skip
+    b.add_argument(
+        "--alt-ft",
+        type=number(0.0, 50000.0),
+        default="35000",
+        help="aircraft height, ft, in [0, 50000] (default 35000 = 10668 m)",
+    )
     b.add_argument(
         "--method",
         choices=METHODS,

@@ -48,11 +48,18 @@ def add_calibrate_parser(sub) -> None:
         "keys to its fuel_error_s (scipy least_squares), and write the problem with the calibrated section.",
     )
     s.add_argument("problem", help="problem file (TOML), e.g. problems/pleter2016.toml")
-    s.add_argument("--against", required=True, metavar="CSV",
-                   help="rows with ttt_min, tk_deg, mach (or tas_kt), fl and fuel_error_s")  # fmt: skip
+    s.add_argument(
+        "--against",
+        required=True,
+        metavar="CSV",
+        help="rows with ttt_min, tk_deg, mach (or tas_kt), fl and fuel_error_s",
+    )
     s.add_argument("--fit", required=True, metavar="KEY[,KEY...]", help="[aircraft] keys to fit, e.g. cd0,k2")
-    s.add_argument("--weather", default=None, help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, "
-                   "then the problem's weather.path")  # fmt: skip
+    s.add_argument(
+        "--weather",
+        default=None,
+        help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, then the problem's weather.path",
+    )
     s.add_argument("-o", "--output", required=True, metavar="NEW.toml", help="write the calibrated problem here")
     s.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     s.set_defaults(func=cmd_calibrate)

@@ -73,8 +73,15 @@ def cmd_compare(args) -> int:
 
     modes = prepare(args.problems, args.output, weather=args.weather)
     try:
-        comparison = run_comparison(modes, args.output, weather=args.weather, jobs=args.jobs, dask=args.dask,
-                                    retry_failed=args.retry_failed, quiet=args.quiet)  # fmt: skip
+        comparison = run_comparison(
+            modes,
+            args.output,
+            weather=args.weather,
+            jobs=args.jobs,
+            dask=args.dask,
+            retry_failed=args.retry_failed,
+            quiet=args.quiet,
+        )
     except ComparisonInterrupted as exc:
         return _interrupted(exc, args)
     paths = list(comparison.paths)

@@ -42,10 +42,17 @@ def add_evaluate_parser(sub) -> None:
     )
     s.add_argument("problem", help="problem file (TOML), e.g. problems/pleter2016.toml")
     s.add_argument("--params", required=True, help="all four parameters, e.g. ttt=10.4167,tk=189,mach=0.86,fl=380")
-    s.add_argument("--weather", default=None, help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, "
-                   "then the problem's weather.path")  # fmt: skip
-    s.add_argument("--fuel", choices=("hard", "soft", "off"), default=None,
-                   help="the fuel setting reported with the solution (the forward model is the same)")  # fmt: skip
+    s.add_argument(
+        "--weather",
+        default=None,
+        help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, then the problem's weather.path",
+    )
+    s.add_argument(
+        "--fuel",
+        choices=("hard", "soft", "off"),
+        default=None,
+        help="the fuel setting reported with the solution (the forward model is the same)",
+    )
     s.add_argument("-o", "--output", default=None, help="write the solution JSON here")
     s.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     s.set_defaults(func=cmd_evaluate)

@@ -25,8 +25,12 @@ def add_export_parser(sub) -> None:
         "JSON as GeoJSON (RFC 7946), KML 2.2 (Google Earth) or CSV (one row per handshake).",
     )
     s.add_argument("path", help="solution JSON, sweep folder (or its summary.json), or BFO-latitude JSON")
-    s.add_argument("--format", choices=FORMATS, default=None,
-                   help="output format (default: from the suffix of -o: .geojson/.json, .kml, .csv)")  # fmt: skip
+    s.add_argument(
+        "--format",
+        choices=FORMATS,
+        default=None,
+        help="output format (default: from the suffix of -o: .geojson/.json, .kml, .csv)",
+    )
     s.add_argument("-o", "--output", required=True, help="write the export here (atomically)")
     s.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     s.set_defaults(func=cmd_export)

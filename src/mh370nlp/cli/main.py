@@ -37,8 +37,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"mh370nlp {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    commands = (add_arcs_parser, add_solve_parser, add_evaluate_parser, add_calibrate_parser, add_sweep_parser,
-                add_compare_parser, add_bfolat_parser, add_export_parser, add_plot_parser)  # fmt: skip
+    commands = (
+        add_arcs_parser,
+        add_solve_parser,
+        add_evaluate_parser,
+        add_calibrate_parser,
+        add_sweep_parser,
+        add_compare_parser,
+        add_bfolat_parser,
+        add_export_parser,
+        add_plot_parser,
+    )
     for add in commands:
         add(sub)
     return p

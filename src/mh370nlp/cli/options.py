@@ -112,13 +112,23 @@ def add_run_options(s: argparse.ArgumentParser, what: str) -> None:
         default=None,
         help="local worker processes, 1-1024 (default: the number of CPUs; 1 runs in this process)",
     )
-    s.add_argument("--dask", metavar="ADDRESS", default=None,
-                   help=f"run the {what} on this dask.distributed scheduler (e.g. tcp://host:8786)")  # fmt: skip
-    s.add_argument("--weather", default=None, help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, "
-                   "then each problem's weather.path")  # fmt: skip
-    s.add_argument("--retry-failed", action="store_true",
-                   help=f"also re-run the {what} that failed for good (solver-failed, outside-weather, infeasible, "
-                   "error); a plain re-run re-runs those that timed out or whose worker died")  # fmt: skip
+    s.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        default=None,
+        help=f"run the {what} on this dask.distributed scheduler (e.g. tcp://host:8786)",
+    )
+    s.add_argument(
+        "--weather",
+        default=None,
+        help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, then each problem's weather.path",
+    )
+    s.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help=f"also re-run the {what} that failed for good (solver-failed, outside-weather, infeasible, "
+        "error); a plain re-run re-runs those that timed out or whose worker died",
+    )
 
 
 def run_option_parts(args) -> list[str]:

@@ -30,8 +30,12 @@ def add_plot_parser(sub) -> None:
     )
     s.add_argument("input", help="solution JSON, sweep folder (summary.json, endpoints.geojson) or BFO-latitude JSON")
     s.add_argument("-o", "--output", required=True, help="figure file: .png, .svg or .pdf")
-    s.add_argument("--coast", choices=("c", "l", "i"), default="l",
-                   help="coastline resolution (GSHHS crude/low/intermediate; default l)")  # fmt: skip
+    s.add_argument(
+        "--coast",
+        choices=("c", "l", "i"),
+        default="l",
+        help="coastline resolution (GSHHS crude/low/intermediate; default l)",
+    )
     s.add_argument("--title", default=None, help="title of the map (default: from the input)")
     s.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     s.set_defaults(func=cmd_plot)

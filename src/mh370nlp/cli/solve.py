@@ -100,12 +100,23 @@ def add_solve_parser(sub) -> None:
     )
     s.add_argument("problem", help="problem file (TOML), e.g. problems/pleter2016.toml")
     s.add_argument("--start", default=None, help="start values, e.g. ttt=10,tk=189,fl=400,mach=0.87")
-    s.add_argument("--weather", default=None, help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, "
-                   "then the problem's weather.path")  # fmt: skip
-    s.add_argument("-o", "--output", default=None, help="write the solution JSON here (a failed solve removes "
-                   "an earlier file of this name)")  # fmt: skip
-    s.add_argument("--free", action="append", choices=("fl", "ttt", "tk", "mach", "tas"),
-                   help="make a parameter a decision variable (e.g. --free fl)")  # fmt: skip
+    s.add_argument(
+        "--weather",
+        default=None,
+        help="weather file (NetCDF/GRIB); default $MH370NLP_WEATHER, then the problem's weather.path",
+    )
+    s.add_argument(
+        "-o",
+        "--output",
+        default=None,
+        help="write the solution JSON here (a failed solve removes an earlier file of this name)",
+    )
+    s.add_argument(
+        "--free",
+        action="append",
+        choices=("fl", "ttt", "tk", "mach", "tas"),
+        help="make a parameter a decision variable (e.g. --free fl)",
+    )
     s.add_argument("--fuel", choices=("hard", "soft", "off"), default=None, help="fuel exhaustion at t7")
     s.add_argument(
         "--objective",

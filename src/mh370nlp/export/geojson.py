@@ -34,8 +34,12 @@ def to_geojson(inp: ResultInput) -> dict[str, Any]:
         locus = line_coords(sol.get("glide_locus") or [], with_alt=False)
         if len(locus) >= 2:
             rates = [g["turn_rate_deg_s"] for g in sol["glide_locus"]]
-            props = {"feature": "glide_locus", **base, "turn_rate_min_deg_s": min(rates),
-                     "turn_rate_max_deg_s": max(rates)}  # fmt: skip
+            props = {
+                "feature": "glide_locus",
+                **base,
+                "turn_rate_min_deg_s": min(rates),
+                "turn_rate_max_deg_s": max(rates),
+            }
             feats.append(feature({"type": "LineString", "coordinates": locus}, props))
     feats += spread_features(inp)
     for k, run in enumerate(inp.runs):

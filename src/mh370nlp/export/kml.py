@@ -39,8 +39,9 @@ def _extended(pm: ET.Element, props: dict[str, Any]) -> None:
         _sub(d, "value", "" if v is None else v)
 
 
-def _style(doc: ET.Element, sid: str, *, icon_color=None, scale=None, icon=None, line_color=None, width=None,
-           poly_color=None) -> None:  # fmt: skip
+def _style(
+    doc: ET.Element, sid: str, *, icon_color=None, scale=None, icon=None, line_color=None, width=None, poly_color=None
+) -> None:
     st = _sub(doc, "Style", id=sid)
     if icon_color or icon:
         ist = _sub(st, "IconStyle")
@@ -129,8 +130,15 @@ def to_kml(inp: ResultInput) -> str:
         e = sol["end_point"]
         c = xyz(e)
         if c is not None:
-            _point_placemark(folder, f"E (solution {k})", c, "endpoint", {**base, **e}, when=e.get("time_utc"),
-                             description=f"end point {e['lat_deg']:.3f} N, {e['lon_deg']:.3f} E")  # fmt: skip
+            _point_placemark(
+                folder,
+                f"E (solution {k})",
+                c,
+                "endpoint",
+                {**base, **e},
+                when=e.get("time_utc"),
+                description=f"end point {e['lat_deg']:.3f} N, {e['lon_deg']:.3f} E",
+            )
         locus = line_coords(sol.get("glide_locus") or [], with_alt=False)
         if len(locus) >= 2:
             _line_placemark(folder, f"glide locus (solution {k})", locus, "glide")

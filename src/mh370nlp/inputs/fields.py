@@ -20,8 +20,29 @@ from ..core.timebase import parse_utc
 
 FAULT = "mh370nlp"  # the error type of every fault raised here
 MAX_AXIS_VALUES = 100_000  # one axis of a search box or a start grid; beyond this a step is a typo
-UNIT_SUFFIXES = ("deg", "rad", "min", "s", "h", "kt", "kts", "ms", "m_s", "km", "m", "ft", "nm", "us", "hz", "kg",
-                 "t", "lb", "utc", "pct", "per_t2")  # fmt: skip
+UNIT_SUFFIXES = (
+    "deg",
+    "rad",
+    "min",
+    "s",
+    "h",
+    "kt",
+    "kts",
+    "ms",
+    "m_s",
+    "km",
+    "m",
+    "ft",
+    "nm",
+    "us",
+    "hz",
+    "kg",
+    "t",
+    "lb",
+    "utc",
+    "pct",
+    "per_t2",
+)
 _OPS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
 DEFAULT_HESSIAN = "gauss-newton"  # the one default; nlp.transcription.TranscriptionOptions follows it
 
@@ -106,8 +127,9 @@ def integer(description: str, **limits: int) -> Any:
     """An integer key (a count): a description and its range."""
     _two_ended(limits)
     # the field's range first (so the schema states it), then the integral-float check that runs before it
-    return Annotated[int, Field(description=f"{description} [count]", **limits), BeforeValidator(_integral),
-                     _in_range(limits)]  # fmt: skip
+    return Annotated[
+        int, Field(description=f"{description} [count]", **limits), BeforeValidator(_integral), _in_range(limits)
+    ]
 
 
 def _utc_time(text: str) -> str:
@@ -118,9 +140,15 @@ def _utc_time(text: str) -> str:
     return text
 
 
-UtcTime = Annotated[str, AfterValidator(_utc_time), Field(
-    description='UTC clock time of the night of 7/8 March 2014, "HH:MM[:SS[.fff]]" (before 12:00 is 8 March), '
-    "or a full ISO 8601 UTC time", examples=["18:22:00"])]  # fmt: skip
+UtcTime = Annotated[
+    str,
+    AfterValidator(_utc_time),
+    Field(
+        description='UTC clock time of the night of 7/8 March 2014, "HH:MM[:SS[.fff]]" (before 12:00 is 8 March), '
+        "or a full ISO 8601 UTC time",
+        examples=["18:22:00"],
+    ),
+]
 
 
 class Table(BaseModel):

@@ -261,8 +261,11 @@ def _sweep_settings(f: ProblemFile, search: dict[str, dict[str, Axis]]) -> Sweep
         starts = {box: {("speed" if k == key else k): a for k, a in axes.items()} for box, axes in search.items()}
     tol = sw.cluster_tol
     speed_tol = tol.mach if key == "mach" or getattr(tol, key) is None else getattr(tol, key)
-    bounds = {("speed" if k == key else k): _bound(getattr(sw.bounds, k)) for k in ("ttt_min", "tk_deg", key, "fl")
-              if getattr(sw.bounds, k) is not None}  # fmt: skip
+    bounds = {
+        ("speed" if k == key else k): _bound(getattr(sw.bounds, k))
+        for k in ("ttt_min", "tk_deg", key, "fl")
+        if getattr(sw.bounds, k) is not None
+    }
     st = sw.screen_steps
     return SweepSettings(
         starts=starts,
@@ -406,8 +409,12 @@ def check_against_weather(problem: Problem, grid) -> None:
     t_end = T7_S + problem.glide_duration_s
     name = Path(str(grid.path)).name
     if problem.t0_s < t_lo - 1e-6:
-        raise ProblemFileError(problem.path, "start.time_utc", f"{format_clock(problem.t0_s)} UTC is before the "
-                               f"weather grid {name} ({format_clock(t_lo)}-{format_clock(t_hi)})")  # fmt: skip
+        raise ProblemFileError(
+            problem.path,
+            "start.time_utc",
+            f"{format_clock(problem.t0_s)} UTC is before the "
+            f"weather grid {name} ({format_clock(t_lo)}-{format_clock(t_hi)})",
+        )
     if t_end > t_hi + 1e-6:
         span = f"{format_clock(t_lo)}-{format_clock(t_hi)}"
         raise ProblemFileError(

@@ -116,15 +116,23 @@ def reference_markdown() -> str:
         "written. The JSON Schema `mh370nlp/inputs/schemas/problem.schema.json` ships in the package, generated "
         "from the same model (`mh370nlp.inputs.model`). Paths are relative to the problem file.",
         "",
-        *_table(schema, schema, "top level", skip=[k for k in schema["properties"] if k not in
-                                                   ("name", "description", "reference")]),
-    ]  # fmt: skip
+        *_table(
+            schema,
+            schema,
+            "top level",
+            skip=[k for k in schema["properties"] if k not in ("name", "description", "reference")],
+        ),
+    ]
     for section in ("start", "turn", "cruise", "observations", "fuel", "glide"):
         out += _table(schema, defs[section.capitalize()], f"[{section}]")
-    par = ["`[parameters]`: one table `{ lower, upper, free = true, start }` per decision variable (`mach`, "
-           "`tas_kt` or `cas_kt` as `cruise.speed` says; `fl` defaults to `cruise.fl` held fixed). `start` defaults "
-           "to the middle of the bounds; `lower <= start <= upper`.", "",
-           "| key | range of lower, upper, start | meaning |", "|---|---|---|"]  # fmt: skip
+    par = [
+        "`[parameters]`: one table `{ lower, upper, free = true, start }` per decision variable (`mach`, "
+        "`tas_kt` or `cas_kt` as `cruise.speed` says; `fl` defaults to `cruise.fl` held fixed). `start` defaults "
+        "to the middle of the bounds; `lower <= start <= upper`.",
+        "",
+        "| key | range of lower, upper, start | meaning |",
+        "|---|---|---|",
+    ]
     for key in PARAMETERS:
         node = defs[f"Bound_{key}"]["properties"]["lower"]
         req = "required" if key in defs["Parameters"].get("required", ()) else "optional"

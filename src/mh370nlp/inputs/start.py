@@ -30,9 +30,15 @@ def parse_start(
         return start
     items = text.items() if isinstance(text, dict) else (kv.split("=", 1) for kv in text.split(",") if kv.strip())
     aliases = {
-        "ttt": "ttt_min", "ttt_min": "ttt_min", "tk": "tk_deg", "tk_deg": "tk_deg", "fl": "fl",
-        problem.speed_key: "speed", "speed": "speed", problem.speed_mode: "speed",
-    }  # fmt: skip
+        "ttt": "ttt_min",
+        "ttt_min": "ttt_min",
+        "tk": "tk_deg",
+        "tk_deg": "tk_deg",
+        "fl": "fl",
+        problem.speed_key: "speed",
+        "speed": "speed",
+        problem.speed_mode: "speed",
+    }
     aliases.update({problem.param_key(k): k for k in problem.param_names} | {k: k for k in problem.param_names})
     given: set[str] = set()
     for kv in items:

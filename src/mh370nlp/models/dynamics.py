@@ -58,8 +58,13 @@ from .aircraft import Aircraft, FuelBookkeeping, isa_density_kg_m3
 from .atmosphere import cas_to_mach, fl_to_m, isa_pressure_hpa_from_fl, mach_to_tas_m_s, speed_of_sound_m_s
 from .geodesy import geodesic_bearing_deg, great_circle_track_rate, rhumb_rates, wrap180
 
-NAVIGATIONS = ("constant-track", "great-circle", "constant-heading", "constant-magnetic-heading",
-               "constant-magnetic-track")  # fmt: skip
+NAVIGATIONS = (
+    "constant-track",
+    "great-circle",
+    "constant-heading",
+    "constant-magnetic-heading",
+    "constant-magnetic-track",
+)
 SPEED_MODES = ("mach", "tas", "cas")
 HEADING_MODES = ("constant-heading", "constant-magnetic-heading")
 MAGNETIC_MODES = ("constant-magnetic-heading", "constant-magnetic-track")
@@ -249,8 +254,13 @@ class FlightModel:
         h = fl_to_m(self.named(p)["fl"])
         mass = self.aircraft.mass_kg(ops.fmax(x[3], 0.0))
         sink = h / self.glide_duration_s
-        return [x[0], x[1], h + 0.0 * x[0], 0.0 * x[0]], [fd["heading_deg"], turn_rate_deg_s + 0.0 * x[0], mass, t_s,
-                                                            sink]  # fmt: skip
+        return [x[0], x[1], h + 0.0 * x[0], 0.0 * x[0]], [
+            fd["heading_deg"],
+            turn_rate_deg_s + 0.0 * x[0],
+            mass,
+            t_s,
+            sink,
+        ]
 
     def glide_rates(self, t_s, g, q, weather):
         """Descent derivatives (deg/s, deg/s, m/s, m/s); ``q = (heading0_deg, turn_rate_deg_s, mass_kg, t_start_s,

@@ -86,8 +86,9 @@ def read_rows(path: str | Path, problem: Problem) -> CalibrationRows:
 class FuelErrorModel:
     """The fuel error (s) of every row as a function of the fitted ``keys`` of the aircraft, built once."""
 
-    def __init__(self, problem: Problem, weather, rows: CalibrationRows, keys: tuple[str, ...], *,
-                 extend_s: float = EXTEND_S):  # fmt: skip
+    def __init__(
+        self, problem: Problem, weather, rows: CalibrationRows, keys: tuple[str, ...], *, extend_s: float = EXTEND_S
+    ):
         unknown = [k for k in keys if k not in CALIBRATABLE]
         if unknown:
             raise CalibrationError(f"--fit: unknown key {', '.join(unknown)} (keys: {', '.join(CALIBRATABLE)})")
@@ -190,17 +191,20 @@ class CalibrationResult:
 
     def summary(self) -> str:
         src = Path(self.rows.source).name
-        return (f"fitted {', '.join(self.keys)} to fuel_error_s of {len(self.rows)} rows of {src}: RMS "
-                f"{self.rms_before_s:.0f} -> {self.rms_after_s:.0f} s, max {self.max_before_s:.0f} -> "
-                f"{self.max_after_s:.0f} s")  # fmt: skip
+        return (
+            f"fitted {', '.join(self.keys)} to fuel_error_s of {len(self.rows)} rows of {src}: RMS "
+            f"{self.rms_before_s:.0f} -> {self.rms_after_s:.0f} s, max {self.max_before_s:.0f} -> "
+            f"{self.max_after_s:.0f} s"
+        )
 
     def table(self) -> str:
         lines = [f"{'key':<24}{'before':>14}{'after':>14}"]
         lines += [f"{k:<24}{self.before[k]:>14.6g}{self.after[k]:>14.6g}" for k in self.keys]
         lines.append("")
         lines.append(f"{'row':>5}{'published s':>13}{'model s':>10}{'residual s':>12}")
-        for lab, pub, mod, r in zip(self.rows.labels, self.rows.fuel_error_s, self.model_after_s,
-                                    self.residual_after_s, strict=True):  # fmt: skip
+        for lab, pub, mod, r in zip(
+            self.rows.labels, self.rows.fuel_error_s, self.model_after_s, self.residual_after_s, strict=True
+        ):
             lines.append(f"{lab:>5}{pub:>13.0f}{mod:>10.0f}{r:>12.0f}")
         return "\n".join(lines)
 
@@ -222,18 +226,25 @@ def calibrate(problem: Problem, rows: CalibrationRows, keys: tuple[str, ...], we
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         # 2-point differences: cheaper here than CasADi's forward sensitivities through 2 500 mapped RK4 steps
-        fit = least_squares(residual, theta0 / scale, method="trf", x_scale="jac", diff_step=1e-6, xtol=1e-10,
-                            ftol=1e-10, max_nfev=100)  # fmt: skip
+        fit = least_squares(
+            residual, theta0 / scale, method="trf", x_scale="jac", diff_step=1e-6, xtol=1e-10, ftol=1e-10, max_nfev=100
+        )
     if not fit.success or fit.status <= 0 or not np.all(np.isfinite(fit.x)):
         raise CalibrationError(f"the fit of {', '.join(keys)} did not converge: {fit.message}")
     theta = fit.x * scale
     if np.any(np.abs(fit.fun) >= OUTLASTS_S):
         far = [lab for lab, r in zip(rows.labels, fit.fun, strict=True) if abs(r) >= OUTLASTS_S]
-        raise CalibrationError(f"the fit of {', '.join(keys)} did not converge: the fuel of row(s) {', '.join(far)} "
-                               f"lasts more than {EXTEND_S / 3600:g} h past t7")  # fmt: skip
+        raise CalibrationError(
+            f"the fit of {', '.join(keys)} did not converge: the fuel of row(s) {', '.join(far)} "
+            f"lasts more than {EXTEND_S / 3600:g} h past t7"
+        )
     try:
-        Aircraft(**{**{f.name: getattr(problem.aircraft, f.name) for f in fields(Aircraft)},
-                    **dict(zip(keys, theta, strict=True))})  # fmt: skip
+        Aircraft(
+            **{
+                **{f.name: getattr(problem.aircraft, f.name) for f in fields(Aircraft)},
+                **dict(zip(keys, theta, strict=True)),
+            }
+        )
     except ValueError as exc:
         raise CalibrationError(f"the fitted values are not a valid aircraft: {exc}") from None
     r1 = residual(fit.x)
@@ -258,8 +269,9 @@ def calibrated_problem_text(text: str, result: CalibrationResult) -> str:
     and a comment saying how they were fitted.  Everything else, comments included, is kept."""
     note = f"# {result.summary()} (mh370nlp calibrate)"
     lines = text.splitlines()
-    start = next((i for i, ln in enumerate(lines) if (m := _SECTION.match(ln)) and m.group(1).strip() == "aircraft"),
-                 None)  # fmt: skip
+    start = next(
+        (i for i, ln in enumerate(lines) if (m := _SECTION.match(ln)) and m.group(1).strip() == "aircraft"), None
+    )
     if start is None:
         block = ["", "[aircraft]", note] + [f"{k} = {result.after[k]!r}" for k in result.keys]
         return "\n".join(lines + block) + "\n"
@@ -275,5 +287,14 @@ def calibrated_problem_text(text: str, result: CalibrationResult) -> str:
     return "\n".join(lines[: start + 1] + [note] + body + lines[end:]) + "\n"
 
 
-__all__ = ["CALIBRATABLE", "CalibrationError", "CalibrationResult", "CalibrationRows", "FuelErrorModel",
-           "calibrate", "calibrated_problem_text", "read_rows", "PARAMS"]  # fmt: skip
+__all__ = [
+    "CALIBRATABLE",
+    "CalibrationError",
+    "CalibrationResult",
+    "CalibrationRows",
+    "FuelErrorModel",
+    "calibrate",
+    "calibrated_problem_text",
+    "read_rows",
+    "PARAMS",
+]

@@ -93,8 +93,13 @@ def sensitivity_function(nlp: TrajectoryNLP) -> ca.Function:
         # one Jacobian of the three together: one sweep of forward derivatives through the simulation
         nr, nx = r.numel(), x_ex.numel()
         J = ca.jacobian(ca.vertcat(r, x_ex, pos7), q)
-        fn = ca.Function("sensitivities", [q], [r, x_ex, pos7, J[:nr, :], J[nr : nr + nx, :], J[nr + nx :, :]],
-                         ["q"], ["r", "x_ex", "pos7", "J_r", "J_x_ex", "J_pos7"])  # fmt: skip
+        fn = ca.Function(
+            "sensitivities",
+            [q],
+            [r, x_ex, pos7, J[:nr, :], J[nr : nr + nx, :], J[nr + nx :, :]],
+            ["q"],
+            ["r", "x_ex", "pos7", "J_r", "J_x_ex", "J_pos7"],
+        )
         _SENSITIVITIES[nlp] = fn
     return fn
 
@@ -222,15 +227,23 @@ def uncertainty_section(traj, problem, arc7=None) -> dict[str, Any] | None:
     J = Jr[:, free]
     grad = Jx[3, free] if nlp.fuel_mode == "hard" else None
     if J.shape[1] == 0 or np.linalg.matrix_rank(J) < J.shape[1]:
-        return {"method": "gauss-newton", "parameters": names, "at_bounds": [_public(problem, k) for k in at_bounds],
-                "singular": True, "note": "the residuals do not determine these parameters"}  # fmt: skip
+        return {
+            "method": "gauss-newton",
+            "parameters": names,
+            "at_bounds": [_public(problem, k) for k in at_bounds],
+            "singular": True,
+            "note": "the residuals do not determine these parameters",
+        }
     C = covariance(J, grad)
     sig = np.sqrt(np.clip(np.diag(C), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = C / np.outer(sig, sig)
     obs = arc7 or [o for o in nlp.residuals.observations if o.fits_bto][-1]
-    h7 = float(traj.glide_at(obs.time_s)[2]) if obs.time_s > traj.t_ex_s + 1e-6 else float(fl_to_m(
-        traj.named_params["fl"]))  # fmt: skip
+    h7 = (
+        float(traj.glide_at(obs.time_s)[2])
+        if obs.time_s > traj.t_ex_s + 1e-6
+        else float(fl_to_m(traj.named_params["fl"]))
+    )
     eph, bias_us = nlp.residuals.eph, nlp.residuals.bto_bias_us
     A7 = J7[[1, 0]][:, free]  # (lon, lat) rows
     cov7 = A7 @ C @ A7.T
@@ -240,8 +253,11 @@ def uncertainty_section(traj, problem, arc7=None) -> dict[str, Any] | None:
     e = traj.glide.end
     nE = arc_normal(obs.time_s, obs.bto_us, float(e[0]), float(e[1]), 0.0, eph, bias_us)
     kinds = "BTO/sigma_BTO" + (" and BFO/sigma_BFO with the bias prior" if nlp.fits_bfo else "")
-    fuel = {"hard": "constrained: fuel exhaustion at t_ex (projected on its tangent space)",
-            "soft": "not in the likelihood (a penalty of the objective)", "off": "not in the likelihood"}  # fmt: skip
+    fuel = {
+        "hard": "constrained: fuel exhaustion at t_ex (projected on its tangent space)",
+        "soft": "not in the likelihood (a penalty of the objective)",
+        "off": "not in the likelihood",
+    }
     return {
         "method": "gauss-newton",
         "residuals": kinds,
@@ -260,7 +276,7 @@ def uncertainty_section(traj, problem, arc7=None) -> dict[str, Any] | None:
             "lon_deg": float(pos7[1]),
             "arc": obs.name,
             **along_across(cov7, float(pos7[0]), n7, h7),
-        },  # fmt: skip
+        },
         "end_point": {"lat_deg": float(e[0]), "lon_deg": float(e[1]), **along_across(covE, float(e[0]), nE)},
     }
 

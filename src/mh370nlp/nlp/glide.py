@@ -33,8 +33,9 @@ class Glide:
         return float(self.t_s[-1] - self.t_s[0])
 
 
-def glide_to_sea(G, nsub: int, descent: str, g0, q, t0: float, t_sea: float | None, *, interval_s: float,
-                 max_s: float) -> Glide:  # fmt: skip
+def glide_to_sea(
+    G, nsub: int, descent: str, g0, q, t0: float, t_sea: float | None, *, interval_s: float, max_s: float
+) -> Glide:
     """Integrate ``G`` (``nsub`` RK4 steps per call) from ``g0`` at ``t0`` to the sea.
 
     ``descent`` is ``"paper"`` (the sea at ``t_sea``) or ``"best-glide"`` (where h crosses 0, within ``max_s``)."""

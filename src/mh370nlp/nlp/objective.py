@@ -71,11 +71,13 @@ class Residuals:
     def arc_distances_km(self, points: Sequence) -> list:
         """d_i (km) at every observation fitted by its BTO: the paper's inconsistency terms."""
         return [
-            bto.arc_distance_m(o.time_s, o.bto_us, pt.lat_deg, pt.lon_deg, pt.h_m, eph=self.eph,
-                               bias_us=self.bto_bias_us) / 1000.0
+            bto.arc_distance_m(
+                o.time_s, o.bto_us, pt.lat_deg, pt.lon_deg, pt.h_m, eph=self.eph, bias_us=self.bto_bias_us
+            )
+            / 1000.0
             for o, pt in zip(self.observations, points, strict=True)
             if o.fits_bto
-        ]  # fmt: skip
+        ]
 
     def __call__(self, points: Sequence, bfo_bias_hz=None) -> list:
         """The residuals at ``points`` (one :class:`Point` per observation) and the BFO bias."""
@@ -84,13 +86,15 @@ class Residuals:
         res = []
         for o, pt in zip(self.observations, points, strict=True):
             if o.fits_bto:
-                pred = bto.bto_us_geodetic(o.time_s, pt.lat_deg, pt.lon_deg, pt.h_m, eph=self.eph,
-                                           bias_us=self.bto_bias_us)  # fmt: skip
+                pred = bto.bto_us_geodetic(
+                    o.time_s, pt.lat_deg, pt.lon_deg, pt.h_m, eph=self.eph, bias_us=self.bto_bias_us
+                )
                 res.append((pred - o.bto_us) / o.sigma_bto_us)
             if self.fits_bfo and o.fits_bfo:
                 ve, vn, vu = pt.velocity()
-                pred = bfo.bfo_hz(o.time_s, pt.lat_deg, pt.lon_deg, pt.h_m, ve, vn, vu, bias_hz=bfo_bias_hz,
-                                  eph=self.eph)  # fmt: skip
+                pred = bfo.bfo_hz(
+                    o.time_s, pt.lat_deg, pt.lon_deg, pt.h_m, ve, vn, vu, bias_hz=bfo_bias_hz, eph=self.eph
+                )
                 res.append((pred - o.bfo_hz) / o.sigma_bfo_hz)
         if self.fits_bfo:
             res.append((bfo_bias_hz - self.bfo_bias_prior_hz) / self.bfo_bias_sigma_hz)

@@ -73,9 +73,21 @@ class Kinematics:
 def cruise_kinematics(traj: Trajectory, t_s: float, weather) -> Kinematics:
     x = traj.state_at(t_s)
     fd = traj.nlp.model.flight_data(t_s, list(x), list(traj.params), weather)
-    return Kinematics(float(x[0]), float(x[1]), fl_to_m(traj.named_params["fl"]), float(fd["ve_m_s"]),
-                      float(fd["vn_m_s"]), 0.0, float(fd["gs_m_s"]), float(fd["tas_m_s"]), float(fd["heading_deg"]),
-                      float(fd["track_deg"]), float(fd["mach"]), 1000.0 * float(x[3]), "cruise")  # fmt: skip
+    return Kinematics(
+        float(x[0]),
+        float(x[1]),
+        fl_to_m(traj.named_params["fl"]),
+        float(fd["ve_m_s"]),
+        float(fd["vn_m_s"]),
+        0.0,
+        float(fd["gs_m_s"]),
+        float(fd["tas_m_s"]),
+        float(fd["heading_deg"]),
+        float(fd["track_deg"]),
+        float(fd["mach"]),
+        1000.0 * float(x[3]),
+        "cruise",
+    )
 
 
 def glide_kinematics(traj: Trajectory, t_s: float, weather) -> Kinematics:
@@ -88,8 +100,9 @@ def glide_kinematics(traj: Trajectory, t_s: float, weather) -> Kinematics:
     tas = float(model.glide_tas_m_s(list(g), list(q)))
     mach = tas / float(speed_of_sound_m_s(isa_temperature_k(max(h, 0.0))))
     heading = float(q[0] + q[1] * (t_s - q[3]))
-    return Kinematics(lat, lon, h, ve, vn, vu, math.hypot(ve, vn), tas, heading, math.degrees(math.atan2(ve, vn)),
-                      mach, 0.0, "glide")  # fmt: skip
+    return Kinematics(
+        lat, lon, h, ve, vn, vu, math.hypot(ve, vn), tas, heading, math.degrees(math.atan2(ve, vn)), mach, 0.0, "glide"
+    )
 
 
 def kinematics_at(traj: Trajectory, t_s: float, weather) -> Kinematics:
@@ -106,11 +119,15 @@ def handshake_fit(ctx: FitContext, hs, k: Kinematics, bias_hz: float) -> Handsha
     bto_pred = float(bto.bto_us(hs.time_s, pos, eph=prob.ephemeris, bias_us=prob.bto_bias_us))
     d_km = None
     if hs.bto_us is not None:
-        d_m = bto.arc_distance_m(hs.time_s, hs.bto_us, k.lat_deg, k.lon_deg, k.h_m, eph=prob.ephemeris,
-                                 bias_us=prob.bto_bias_us)  # fmt: skip
+        d_m = bto.arc_distance_m(
+            hs.time_s, hs.bto_us, k.lat_deg, k.lon_deg, k.h_m, eph=prob.ephemeris, bias_us=prob.bto_bias_us
+        )
         d_km = float(d_m) / 1000.0
-    bfo_pred = float(bfo.bfo_hz(hs.time_s, k.lat_deg, k.lon_deg, k.h_m, k.ve_m_s, k.vn_m_s, k.vu_m_s, bias_hz=bias_hz,
-                                eph=prob.ephemeris))  # fmt: skip
+    bfo_pred = float(
+        bfo.bfo_hz(
+            hs.time_s, k.lat_deg, k.lon_deg, k.h_m, k.ve_m_s, k.vn_m_s, k.vu_m_s, bias_hz=bias_hz, eph=prob.ephemeris
+        )
+    )
     return HandshakeFit(
         name=hs.name,
         time_utc=hs.time_utc,
@@ -257,24 +274,43 @@ def glide_locus_section(ctx: FitContext, traj: Trajectory) -> list[dict]:
     out = []
     for rate, glide in traj.glide_locus(ctx.problem.glide_locus_turn_rates_deg_s):
         g = glide.end
-        out.append({"turn_rate_deg_s": rate, "lat_deg": float(g[0]), "lon_deg": float(g[1]),
-                    "alt_ft": float(g[2]) / FT_M, "glide_duration_s": glide.duration_s,
-                    "glide_distance_km": float(g[3]) / 1000.0})  # fmt: skip
+        out.append(
+            {
+                "turn_rate_deg_s": rate,
+                "lat_deg": float(g[0]),
+                "lon_deg": float(g[1]),
+                "alt_ft": float(g[2]) / FT_M,
+                "glide_duration_s": glide.duration_s,
+                "glide_distance_km": float(g[3]) / 1000.0,
+            }
+        )
     return out
 
 
 def trajectory_section(traj: Trajectory) -> list[dict]:
     h_ft = fl_to_m(traj.named_params["fl"]) / FT_M
     cruise = [
-        {"time_utc": format_utc(t), "lat_deg": float(x[0]), "lon_deg": float(x[1]), "alt_ft": h_ft,
-         "track_deg": float(np.mod(x[2], 360.0)), "fuel_kg": 1000.0 * float(x[3])}
+        {
+            "time_utc": format_utc(t),
+            "lat_deg": float(x[0]),
+            "lon_deg": float(x[1]),
+            "alt_ft": h_ft,
+            "track_deg": float(np.mod(x[2], 360.0)),
+            "fuel_kg": 1000.0 * float(x[3]),
+        }
         for t, x in zip(traj.powered_t_s, traj.powered_x.T, strict=True)
-    ]  # fmt: skip
+    ]
     glide = [
-        {"time_utc": format_utc(t), "lat_deg": float(g[0]), "lon_deg": float(g[1]), "alt_ft": float(g[2]) / FT_M,
-         "track_deg": float(np.mod(traj.glide_q[0], 360.0)), "fuel_kg": 0.0}
+        {
+            "time_utc": format_utc(t),
+            "lat_deg": float(g[0]),
+            "lon_deg": float(g[1]),
+            "alt_ft": float(g[2]) / FT_M,
+            "track_deg": float(np.mod(traj.glide_q[0], 360.0)),
+            "fuel_kg": 0.0,
+        }
         for t, g in zip(traj.glide_t_s[1:], traj.glide_x.T[1:], strict=True)
-    ]  # fmt: skip
+    ]
     return cruise + glide
 
 
@@ -338,10 +374,12 @@ def check_domain(ctx: FitContext, traj: Trajectory) -> tuple[list[str], str | No
     below = g_hpa > p_hi * (1 + 1e-9)
     if np.any(below):
         k = int(np.argmax(below))
-        out.append(f"weather {w.path.name}: {BELOW_GRID} ({p_hi:g} hPa, about "
-                   f"{float(pressure_altitude_m(100.0 * p_hi)) / FT_M:.0f} ft) from {format_clock(float(gt[k]))} UTC "
-                   f"({gx[2, k] / FT_M:.0f} ft) to the sea: winds and temperature held at that level (give a "
-                   "weather grid with deeper levels to fly it through them)")  # fmt: skip
+        out.append(
+            f"weather {w.path.name}: {BELOW_GRID} ({p_hi:g} hPa, about "
+            f"{float(pressure_altitude_m(100.0 * p_hi)) / FT_M:.0f} ft) from {format_clock(float(gt[k]))} UTC "
+            f"({gx[2, k] / FT_M:.0f} ft) to the sea: winds and temperature held at that level (give a "
+            "weather grid with deeper levels to fly it through them)"
+        )
     return out, None
 
 

@@ -97,11 +97,19 @@ class FitSetup:
         # the BFO RMS of every solution is taken over the same BFOs (observations.bfo_select), fitted or not
         self.bfo_rms_names = frozenset(bfo_rms)
         self.observations = tuple(
-            Observation(hs.name, hs.time_s, hs.bto_us, hs.sigma_bto_us, hs.bfo_hz, hs.sigma_bfo_hz,
-                        use_bto=hs.name in bto_names, use_bfo=hs.name in bfo_names)
+            Observation(
+                hs.name,
+                hs.time_s,
+                hs.bto_us,
+                hs.sigma_bto_us,
+                hs.bfo_hz,
+                hs.sigma_bfo_hz,
+                use_bto=hs.name in bto_names,
+                use_bfo=hs.name in bfo_names,
+            )
             for hs in self.table
             if (hs.name in bto_names or hs.name in bfo_names) and hs.time_s > problem.t0_s
-        )  # fmt: skip
+        )
         self.options = options or transcription_options(problem)
         self.model = flight_model(problem)
         self.time_grid = TimeGrid.build(
@@ -218,23 +226,31 @@ class Solver:
         t_lo, t_hi = self.setup.time_grid.exhaustion_s
 
         def fuel_kg(speeds) -> list[tuple[float, float, float]]:
-            return [(1000.0 * self.fuel_left_t({**st, "speed": spd, "fl": fl}, t_ex), spd, fl)
-                    for spd, fl, t_ex in itertools.product(speeds, fls, sorted({t_lo, t_hi}))]  # fmt: skip
+            return [
+                (1000.0 * self.fuel_left_t({**st, "speed": spd, "fl": fl}, t_ex), spd, fl)
+                for spd, fl, t_ex in itertools.product(speeds, fls, sorted({t_lo, t_hi}))
+            ]
 
         fuel = fuel_kg(sorted({s_lo, s_hi}))
         if all(f < 0.0 for f, _, _ in fuel):
             fuel += fuel_kg(np.linspace(s_lo, s_hi, FEASIBILITY_SPEEDS)[1:-1])
-        key, where = self.problem.speed_key, f"within {self.problem.speed_key} [{s_lo:g}, {s_hi:g}] at FL " + "-".join(
-            f"{v:g}" for v in fls)  # fmt: skip
+        key, where = (
+            self.problem.speed_key,
+            f"within {self.problem.speed_key} [{s_lo:g}, {s_hi:g}] at FL " + "-".join(f"{v:g}" for v in fls),
+        )
         if all(f > 0.0 for f, _, _ in fuel):
             f, spd, fl = min(fuel)
-            return (f"fuel exhaustion by {format_clock(t_hi)} UTC is out of reach {where}: at least {f:.0f} kg are "
-                    f"left then (at {key} {spd:g}, FL {fl:g}); widen the speed bounds, change the FL, or use --fuel "
-                    "soft / --fuel off")  # fmt: skip
+            return (
+                f"fuel exhaustion by {format_clock(t_hi)} UTC is out of reach {where}: at least {f:.0f} kg are "
+                f"left then (at {key} {spd:g}, FL {fl:g}); widen the speed bounds, change the FL, or use --fuel "
+                "soft / --fuel off"
+            )
         if all(f < 0.0 for f, _, _ in fuel):
             f, spd, fl = max(fuel)
-            return (f"the fuel runs out before {format_clock(t_lo)} UTC at every speed {where}: at least {-f:.0f} kg "
-                    f"short (at {key} {spd:g}, FL {fl:g}); change the FL, or use --fuel soft / --fuel off")  # fmt: skip
+            return (
+                f"the fuel runs out before {format_clock(t_lo)} UTC at every speed {where}: at least {-f:.0f} kg "
+                f"short (at {key} {spd:g}, FL {fl:g}); change the FL, or use --fuel soft / --fuel off"
+            )
         return None
 
     def fuel_start(self, st: dict) -> dict:

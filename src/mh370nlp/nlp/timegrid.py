@@ -78,8 +78,10 @@ class TimeGrid:
         before = [t for t in times if t <= lo]
         after = sorted({t for t in times if t > lo})
         if len(after) > 1:
-            raise Mh370Error("more than one fitted observation after the earliest fuel exhaustion: fit at most one "
-                             "handshake after it (observations.select / bfo_select)")  # fmt: skip
+            raise Mh370Error(
+                "more than one fitted observation after the earliest fuel exhaustion: fit at most one "
+                "handshake after it (observations.select / bfo_select)"
+            )
         max_interval = steps_per_interval * max_step_s
         nodes, ev_index = event_nodes([t0_s, *before], max_interval)
         t_a = float(nodes[-1])
@@ -89,8 +91,9 @@ class TimeGrid:
         descent = _intervals(t_b - lo, max_interval) if lo < t_b else 0
         tail = _intervals(hi - t_a, max_interval)
         nodes.setflags(write=False)
-        return cls(nodes, int(steps_per_interval), obs_node, float(t7_s), (float(lo), float(hi)), tail, float(t_b),
-                   descent)  # fmt: skip
+        return cls(
+            nodes, int(steps_per_interval), obs_node, float(t7_s), (float(lo), float(hi)), tail, float(t_b), descent
+        )
 
     # ----------------------------------------------------------------------------------- views
     @property

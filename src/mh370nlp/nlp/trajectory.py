@@ -42,8 +42,11 @@ class Trajectory:
             return glide
         t_d = nlp.time_grid.descent_nodes_s(res.t_ex_s)
         rest = nlp.glide(None, self.params, float(t_d[-1]), q=glide.q, g_from=res.descent_x[:, -1])
-        return Glide(glide.q, np.concatenate([[res.t_ex_s], t_d, rest.t_s[1:]]),
-                     np.hstack([glide.x[:, :1], res.descent_x, rest.x[:, 1:]]))  # fmt: skip
+        return Glide(
+            glide.q,
+            np.concatenate([[res.t_ex_s], t_d, rest.t_s[1:]]),
+            np.hstack([glide.x[:, :1], res.descent_x, rest.x[:, 1:]]),
+        )
 
     # ----------------------------------------------------------------------------------- views
     @property
@@ -140,8 +143,9 @@ class Trajectory:
 
     def glide_locus(self, turn_rates_deg_s) -> list[tuple[float, Glide]]:
         """(turn rate, descent) for each constant turn rate of the locus E*: the same descent from exhaustion."""
-        return [(float(r), self.nlp.glide(self.x_ex, self.params, self.t_ex_s, turn_rate_deg_s=r))
-                for r in turn_rates_deg_s]  # fmt: skip
+        return [
+            (float(r), self.nlp.glide(self.x_ex, self.params, self.t_ex_s, turn_rate_deg_s=r)) for r in turn_rates_deg_s
+        ]
 
     def calm_points(self):
         """The observations' points for the same parameters with the wind switched off (temperature kept)."""

@@ -40,7 +40,7 @@ from ..core.constants import BFO_BIAS_HZ
 from ..core.errors import SolveError
 from ..inputs.model import Solver as SolverDefaults
 from ..models.dynamics import FlightModel
-from ..models.integrate import rk4
+from .functions import gauss_newton_hessian, rk4_function
 from .glide import Glide, glide_to_sea
 from .objective import Residuals, cruise_point, glide_point
 from .timegrid import AT_END, TimeGrid
@@ -185,13 +185,22 @@ class TrajectoryNLP:
     def interval_function(self, weather, name: str = "interval") -> ca.Function:
         """x_{k+1} = F(x_k, p, t0, h): ``steps_per_interval`` RK4 steps of the powered flight."""
         m = self.model
-        return _rk4_function(name, m.rates, m.nx, m.n_params, weather, self.opt.steps_per_interval, ("x", "p", "xf"),
-                             self.opt.function_options)  # fmt: skip
+        return rk4_function(
+            name,
+            m.rates,
+            m.nx,
+            m.n_params,
+            weather,
+            self.opt.steps_per_interval,
+            ("x", "p", "xf"),
+            self.opt.function_options,
+        )
 
     def descent_function(self, weather, name: str = "descent") -> ca.Function:
         """g_{k+1} = FD(g_k, q, t0, h): ``steps_per_interval`` RK4 steps of the fitted descent."""
-        return _rk4_function(name, self.model.glide_rates, NG, NQ, weather, self.opt.steps_per_interval,
-                             ("g", "q", "gf"), {})  # fmt: skip
+        return rk4_function(
+            name, self.model.glide_rates, NG, NQ, weather, self.opt.steps_per_interval, ("g", "q", "gf"), {}
+        )
 
     @property
     def glide_substeps(self) -> int:
@@ -200,16 +209,20 @@ class TrajectoryNLP:
 
     def glide_function(self, weather, name: str = "glide") -> ca.Function:
         """g_{k+1} = G(g_k, q, t0, h): ``glide_substeps`` RK4 steps of the glide to the sea."""
-        return _rk4_function(name, self.model.glide_rates, NG, NQ, weather, self.glide_substeps, ("g", "q", "gf"), {})
+        return rk4_function(name, self.model.glide_rates, NG, NQ, weather, self.glide_substeps, ("g", "q", "gf"), {})
 
     def _calm_functions(self) -> dict[str, ca.Function]:
         """The integrators with the wind switched off (temperature kept), built on first use."""
         if not self._calm:
             calm = self.weather.without_wind()
             F = self.interval_function(calm, "interval_calm")
-            self._calm = {"F": F, "sim": F.mapaccum("simulate_calm", self.time_grid.n_intervals),
-                          "FD": self.descent_function(calm, "descent_calm"),
-                          "G": self.glide_function(calm, "glide_calm"), "weather": calm}  # fmt: skip
+            self._calm = {
+                "F": F,
+                "sim": F.mapaccum("simulate_calm", self.time_grid.n_intervals),
+                "FD": self.descent_function(calm, "descent_calm"),
+                "G": self.glide_function(calm, "glide_calm"),
+                "weather": calm,
+            }
         return self._calm
 
     def start_state_numeric(self, params) -> np.ndarray:
@@ -250,8 +263,11 @@ class TrajectoryNLP:
         m, grid, n = self.model, self.time_grid, self.time_grid.n_intervals
         pl = [p[i] for i in range(self.layout.np)]
         x0 = ca.vertcat(*m.start_state(pl, self.weather))
-        X = ca.horzcat(x0, self._sim(x0, ca.repmat(p, 1, n), ca.DM(grid.nodes_s[:-1]).T,
-                                     ca.DM(grid.step_s).T)) if n else x0  # fmt: skip
+        X = (
+            ca.horzcat(x0, self._sim(x0, ca.repmat(p, 1, n), ca.DM(grid.nodes_s[:-1]).T, ca.DM(grid.step_s).T))
+            if n
+            else x0
+        )
         prev, blocks = X[:, -1], [p, t_ex, ca.vec(X)]
         t0s, h = self._tail_times(t_ex)
         for t0 in t0s:
@@ -336,7 +352,7 @@ class TrajectoryNLP:
         if self.opt.hessian == "gauss-newton":
             opts["ipopt.hessian_approximation"] = "exact"
             rr = ca.vertcat(r, math.sqrt(self.fuel_weight) * fuel_ex) if self.fuel_mode == "soft" else r
-            opts["hess_lag"] = _gauss_newton_hessian(w, rr, G.numel())
+            opts["hess_lag"] = gauss_newton_hessian(w, rr, G.numel())
         if self.opt.jacobian == "blocks" and n:
             opts["jac_g"] = self._block_jacobian(w, g)
         self._nlp = ({"x": w, "f": obj, "g": G}, opts)
@@ -351,8 +367,9 @@ class TrajectoryNLP:
             return self.solver
         if mu_oracle not in self._variants:
             problem, opts = self._nlp
-            self._variants[mu_oracle] = ca.nlpsol(f"mh370_{mu_oracle.replace('-', '_')}", "ipopt", problem,
-                                                  {**opts, "ipopt.mu_oracle": mu_oracle})  # fmt: skip
+            self._variants[mu_oracle] = ca.nlpsol(
+                f"mh370_{mu_oracle.replace('-', '_')}", "ipopt", problem, {**opts, "ipopt.mu_oracle": mu_oracle}
+            )
         return self._variants[mu_oracle]
 
     def _block_jacobian(self, w, g) -> ca.Function:
@@ -404,12 +421,16 @@ class TrajectoryNLP:
         p = np.asarray(params, dtype=float)
         grid = self.time_grid
         t_ex = self.default_t_ex() if t_ex is None else float(t_ex)
-        fns = self._calm_functions() if calm else {"sim": self._sim, "F": self.F, "FD": self.FD,
-                                                   "weather": self.weather}  # fmt: skip
+        fns = (
+            self._calm_functions() if calm else {"sim": self._sim, "F": self.F, "FD": self.FD, "weather": self.weather}
+        )
         x0 = self.start_state_numeric(p)
         if grid.n_intervals:
-            xs = np.array(fns["sim"](x0, np.tile(p[:, None], (1, grid.n_intervals)), grid.nodes_s[:-1][None, :],
-                                     grid.step_s[None, :]))  # fmt: skip
+            xs = np.array(
+                fns["sim"](
+                    x0, np.tile(p[:, None], (1, grid.n_intervals)), grid.nodes_s[:-1][None, :], grid.step_s[None, :]
+                )
+            )
             X = np.hstack([x0[:, None], xs])
         else:
             X = x0[:, None]
@@ -453,8 +474,9 @@ class TrajectoryNLP:
             obj += self.fuel_weight * float(fuel_ex_t) ** 2
         return obj
 
-    def glide(self, x_from, params, t_from: float, *, q=None, g_from=None, turn_rate_deg_s: float = 0.0,
-              calm: bool = False) -> Glide:  # fmt: skip
+    def glide(
+        self, x_from, params, t_from: float, *, q=None, g_from=None, turn_rate_deg_s: float = 0.0, calm: bool = False
+    ) -> Glide:
         """The descent to the sea from fuel exhaustion (state ``x_from`` at ``t_from``), or, given the descent's
         ``q`` and its state ``g_from`` at ``t_from``, its continuation; at a constant turn rate (the locus E*)."""
         model = self.model
@@ -462,15 +484,25 @@ class TrajectoryNLP:
         if q is None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                g0, q = model.glide_start(t_from, list(x_from), list(params), weather.with_policy("clamp"),
-                                          turn_rate_deg_s=turn_rate_deg_s)  # fmt: skip
+                g0, q = model.glide_start(
+                    t_from, list(x_from), list(params), weather.with_policy("clamp"), turn_rate_deg_s=turn_rate_deg_s
+                )
             g_from = [float(v) for v in g0]
         q = np.array([float(v) for v in q])
         q[1] = turn_rate_deg_s
         t_sea = q[3] + model.glide_duration_s
         G = self._calm_functions()["G"] if calm else self.G
-        return glide_to_sea(G, self.glide_substeps, model.glide_descent, g_from, q, t_from, t_sea,
-                            interval_s=self.opt.glide_interval_s, max_s=self.opt.glide_max_s)  # fmt: skip
+        return glide_to_sea(
+            G,
+            self.glide_substeps,
+            model.glide_descent,
+            g_from,
+            q,
+            t_from,
+            t_sea,
+            interval_s=self.opt.glide_interval_s,
+            max_s=self.opt.glide_max_s,
+        )
 
     # --------------------------------------------------------------------------------- solving
     def _start_vector(self, start: dict):
@@ -492,8 +524,9 @@ class TrajectoryNLP:
 
     def _result(self, wopt, **kw) -> NlpResult:
         p, t_ex, X, XT, GD, bias = self.layout.split(np.asarray(wopt, dtype=float))
-        return NlpResult(params=np.array(p), t_ex_s=float(t_ex), nodes_x=X, tail_x=XT, descent_x=GD,
-                         bfo_bias_hz=float(bias), **kw)  # fmt: skip
+        return NlpResult(
+            params=np.array(p), t_ex_s=float(t_ex), nodes_x=X, tail_x=XT, descent_x=GD, bfo_bias_hz=float(bias), **kw
+        )
 
     def solve(self, start: dict, *, mu_oracle: str | None = None) -> NlpResult:
         """Solve from ``start`` (the parameters by name).  Parameters with equal bounds stay fixed.  ``mu_oracle``
@@ -505,9 +538,15 @@ class TrajectoryNLP:
         wall = time.perf_counter() - t
         st = solver.stats()
         status = str(st.get("return_status", "unknown"))
-        return self._result(np.array(sol["x"]).ravel(), success=bool(st.get("success", False)) and status in
-                            IPOPT_SUCCESS, status=status, iterations=int(st.get("iter_count", -1)), wall_time_s=wall,
-                            objective=float(sol["f"]), start=dict(start))  # fmt: skip
+        return self._result(
+            np.array(sol["x"]).ravel(),
+            success=bool(st.get("success", False)) and status in IPOPT_SUCCESS,
+            status=status,
+            iterations=int(st.get("iter_count", -1)),
+            wall_time_s=wall,
+            objective=float(sol["f"]),
+            start=dict(start),
+        )
 
     def evaluate(self, params, t_ex: float | None = None, status: str = "evaluated") -> NlpResult:
         """The forward model at ``params`` as an :class:`NlpResult` (no optimisation; the BFO bias at its prior)."""
@@ -516,35 +555,15 @@ class TrajectoryNLP:
         t = time.perf_counter()
         X, XT, GD, _ = self.simulate(p, t_ex)
         w = self.decision_vector(p, t_ex, X, XT, GD)
-        res = self._result(w, success=True, status=status, iterations=0, wall_time_s=0.0, objective=0.0,
-                           start=dict(zip(self.model.param_names, (float(v) for v in p), strict=True)))  # fmt: skip
+        res = self._result(
+            w,
+            success=True,
+            status=status,
+            iterations=0,
+            wall_time_s=0.0,
+            objective=0.0,
+            start=dict(zip(self.model.param_names, (float(v) for v in p), strict=True)),
+        )
         res.objective = self.objective_at(w, res.x_ex[3])
         res.wall_time_s = time.perf_counter() - t
         return res
-
-
-def _rk4_function(name, rates, nx: int, nq: int, weather, nsub: int, names, options) -> ca.Function:
-    """An SX function (state, parameters, t0, h) -> state after ``nsub`` RK4 steps of ``rates``.
-
-    One step is written out with Python's operators; the ``nsub`` steps are that step's SX function called on
-    SX arguments, which CasADi expands in C++ into the same expression graph (about half the build time)."""
-    x, q = ca.SX.sym(names[0], nx), ca.SX.sym(names[1], nq)
-    t0, h = ca.SX.sym("t0"), ca.SX.sym("h")
-    ql = [q[i] for i in range(nq)]
-    x1 = rk4(lambda t, xs: rates(t, xs, ql, weather), t0, [x[i] for i in range(nx)], h, 1)
-    step = ca.Function(f"{name}_step", [x, q, t0, h], [ca.vertcat(*x1)])
-    xn = x
-    for i in range(nsub):
-        xn = step(xn, q, t0 + i * h, h)
-    return ca.Function(name, [x, q, t0, h], [xn], [names[0], names[1], "t0", "h"], [names[2]], options)
-
-
-def _gauss_newton_hessian(w, residuals, n_constraints: int) -> ca.Function:
-    """Generalised Gauss-Newton: the Lagrangian's Hessian replaced by lam_f * 2 J^T J of the residuals; the
-    constraints' curvature is left out, as in Bock's shooting methods."""
-    lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", n_constraints)
-    jr = ca.jacobian(residuals, w)
-    hess = ca.triu(2.0 * lam_f * ca.mtimes(jr.T, jr))
-    return ca.Function("nlp_hess_l", [w, ca.MX.sym("p", 0), lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"],
-                       ["triu_hess_gamma_x_x"])  # fmt: skip

@@ -49,13 +49,28 @@ def plot_bfo_latitude(doc: dict[str, Any], *, coast: str = "l", title: str | Non
         band = ax_lat.fill_between(t, lat - err, lat + err, color=col, alpha=0.2, lw=0)
         band.set_gid("lat-band")
         hs = r.get("handshakes") or []
-        (hm,) = ax_lat.plot([hours(h["time_utc"]) for h in hs], [num(h.get("lat_deg")) for h in hs],
-                            ls="none", marker="o", ms=4, mfc="white", mec=col)  # fmt: skip
+        (hm,) = ax_lat.plot(
+            [hours(h["time_utc"]) for h in hs],
+            [num(h.get("lat_deg")) for h in hs],
+            ls="none",
+            marker="o",
+            ms=4,
+            mfc="white",
+            mec=col,
+        )
         hm.set_gid("handshakes")
         (tr,) = ax_map.plot([num(p.get("lon_deg")) for p in ser], lat, color=col, lw=1.2, label=lab, zorder=3)
         tr.set_gid("trajectory")
-        (mm,) = ax_map.plot([num(h.get("lon_deg")) for h in hs], [num(h.get("lat_deg")) for h in hs],
-                            ls="none", marker="o", ms=4, mfc="white", mec=col, zorder=4)  # fmt: skip
+        (mm,) = ax_map.plot(
+            [num(h.get("lon_deg")) for h in hs],
+            [num(h.get("lat_deg")) for h in hs],
+            ls="none",
+            marker="o",
+            ms=4,
+            mfc="white",
+            mec=col,
+            zorder=4,
+        )
         mm.set_gid("handshakes")
     ax_lat.set_ylabel("latitude (°N)")
     ax_lat.set_title("BFO-only latitude lat(t) ± error band", fontsize=9)

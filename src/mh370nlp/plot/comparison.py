@@ -26,8 +26,9 @@ def plot_comparison(doc: dict[str, Any], *, coast: str = "l", title: str | None 
     best = modes[0]["solution"] if modes else None
     alts = {h["name"]: h.get("alt_ft") for h in best["handshakes"]} if best else {}
     default_alt = num(best["parameters"].get("fl")) * 100.0 if best else 35000.0
-    draw_arcs(ax, bto_arcs(alts, default_alt if math.isfinite(default_alt) else 35000.0, (extent[2], extent[3])),
-              extent)  # fmt: skip
+    draw_arcs(
+        ax, bto_arcs(alts, default_alt if math.isfinite(default_alt) else 35000.0, (extent[2], extent[3])), extent
+    )
     draw_radar(ax)
     colours = mpl.colormaps["tab10"]
     for k, m in enumerate(modes):
@@ -35,20 +36,51 @@ def plot_comparison(doc: dict[str, Any], *, coast: str = "l", title: str | None 
         tr = m["solution"]["trajectory"]
         bic = "no BIC" if m.get("bic") is None else f"BIC {m['bic']:.1f}"
         label = f"{m['rank'] or '–'}. {m['name']}: {bic}, ε {num(m['epsilon_km']):.1f} km"
-        (ln,) = ax.plot([num(p["lon_deg"]) for p in tr], [num(p["lat_deg"]) for p in tr], color=col,
-                        lw=2.0 if k == 0 else 1.2, zorder=4 if k == 0 else 3, label=label)  # fmt: skip
+        (ln,) = ax.plot(
+            [num(p["lon_deg"]) for p in tr],
+            [num(p["lat_deg"]) for p in tr],
+            color=col,
+            lw=2.0 if k == 0 else 1.2,
+            zorder=4 if k == 0 else 3,
+            label=label,
+        )
         ln.set_gid("trajectory")
         if m.get("arc7_lon_deg") is not None:
-            (x7,) = ax.plot(num(m["arc7_lon_deg"]), num(m["arc7_lat_deg"]), marker="o", ms=5, color=col, ls="none",
-                            mec="k", mew=0.5, zorder=5, label="_arc7")  # fmt: skip
+            (x7,) = ax.plot(
+                num(m["arc7_lon_deg"]),
+                num(m["arc7_lat_deg"]),
+                marker="o",
+                ms=5,
+                color=col,
+                ls="none",
+                mec="k",
+                mew=0.5,
+                zorder=5,
+                label="_arc7",
+            )
             x7.set_gid("arc7-crossing")
-        (e,) = ax.plot(num(m["end_lon_deg"]), num(m["end_lat_deg"]), marker="D", ms=5, color=col, ls="none",
-                       mec="k", mew=0.5, zorder=5, label="_end")  # fmt: skip
+        (e,) = ax.plot(
+            num(m["end_lon_deg"]),
+            num(m["end_lat_deg"]),
+            marker="D",
+            ms=5,
+            color=col,
+            ls="none",
+            mec="k",
+            mew=0.5,
+            zorder=5,
+            label="_end",
+        )
         e.set_gid("end-points")
     # below the map: inside it, the legend would hide the southern ends, where the modes differ
-    fig.legend(handles=[h for h in ax.get_lines() if h.get_gid() == "trajectory"], loc="outside lower center",
-               ncols=2, fontsize=8, title="rank. mode: BIC, ε (● 7th-arc crossing, ◆ end point E)",
-               title_fontsize=8)  # fmt: skip
+    fig.legend(
+        handles=[h for h in ax.get_lines() if h.get_gid() == "trajectory"],
+        loc="outside lower center",
+        ncols=2,
+        fontsize=8,
+        title="rank. mode: BIC, ε (● 7th-arc crossing, ◆ end point E)",
+        title_fontsize=8,
+    )
     missing = [m["name"] for m in doc["modes"] if not m.get("solution")]
     t = title or f"{len(modes)} flight hypotheses, joint BTO+BFO fit, ranked by BIC"
     if missing:

@@ -37,17 +37,36 @@ def draw_density_on_map(ax, d: dict[str, Any], arcs, cmap) -> None:
     lon = arc7_lon(lat, arcs)
     pmax = float(prob.max()) if prob.size and prob.max() > 0 else 1.0
     keep = prob > 1e-4 * pmax
-    sc = ax.scatter(lon[keep], lat[keep], s=8.0 + 120.0 * prob[keep] / pmax, c=prob[keep], cmap=cmap, vmin=0.0,
-                    vmax=pmax, marker="o", edgecolors="none", alpha=0.85, zorder=6,
-                    label="probability along the 7th arc")  # fmt: skip
+    sc = ax.scatter(
+        lon[keep],
+        lat[keep],
+        s=8.0 + 120.0 * prob[keep] / pmax,
+        c=prob[keep],
+        cmap=cmap,
+        vmin=0.0,
+        vmax=pmax,
+        marker="o",
+        edgecolors="none",
+        alpha=0.85,
+        zorder=6,
+        label="probability along the 7th arc",
+    )
     sc.set_gid("arc7-density")
     for key, lw in (("interval_95_deg", 2.0), ("interval_50_deg", 5.0)):
         s, n = (num(v) for v in d[key])
         if not (math.isfinite(s) and math.isfinite(n)):
             continue
         la = np.linspace(s, n, 30)
-        (ln,) = ax.plot(arc7_lon(la, arcs), la, color="tab:red", lw=lw, alpha=0.45, solid_capstyle="butt",
-                        zorder=5, label=f"{key[9:11]} % interval")  # fmt: skip
+        (ln,) = ax.plot(
+            arc7_lon(la, arcs),
+            la,
+            color="tab:red",
+            lw=lw,
+            alpha=0.45,
+            solid_capstyle="butt",
+            zorder=5,
+            label=f"{key[9:11]} % interval",
+        )
         ln.set_gid("arc7-interval")
 
 

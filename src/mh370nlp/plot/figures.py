@@ -54,8 +54,9 @@ def plot_file(path: str | Path, *, coast: str = "l", title: str | None = None):
             if not isinstance(sols, list):
                 raise TypeError("solutions is not a list")
             t = title or f"{name}: {len(sols)} solution(s), method {doc.get('method', '?')}"
-            return plot_solutions(sols, polygon=endpoint_polygon(geo), coast=coast, title=t,
-                                  density=doc.get("arc7_density"))  # fmt: skip
+            return plot_solutions(
+                sols, polygon=endpoint_polygon(geo), coast=coast, title=t, density=doc.get("arc7_density")
+            )
         return plot_bfo_latitude(doc, coast=coast, title=title or f"{name}: BFO-only latitude")
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
         what = f"missing key {e}" if isinstance(e, KeyError) else str(e)
@@ -64,8 +65,13 @@ def plot_file(path: str | Path, *, coast: str = "l", title: str | None = None):
 
 def _solution_title(doc: dict[str, Any], name: str) -> str:
     p = doc.get("parameters", {})
-    speed = (f"M{p['mach']:.3f}" if "mach" in p else f"CAS {p['cas_kt']:.0f} kt" if "cas_kt" in p
-             else f"TAS {p.get('tas_kt', float('nan')):.0f} kt")  # fmt: skip
+    speed = (
+        f"M{p['mach']:.3f}"
+        if "mach" in p
+        else f"CAS {p['cas_kt']:.0f} kt"
+        if "cas_kt" in p
+        else f"TAS {p.get('tas_kt', float('nan')):.0f} kt"
+    )
     return (
         f"{name}: ttt {p.get('ttt_min', float('nan')):.1f} min, tk {p.get('tk_deg', float('nan')):.1f}°, "
         f"{speed}, FL{p.get('fl', float('nan')):.0f}, ε {doc.get('epsilon_km', float('nan')):.1f} km"
@@ -123,8 +129,15 @@ def plot_solutions(
     if polygon is not None:
         from matplotlib.patches import Polygon
 
-        patch = Polygon(polygon, closed=True, facecolor="tab:orange", alpha=0.3, edgecolor="tab:orange",
-                        label="7th-arc end-point spread", zorder=2)  # fmt: skip
+        patch = Polygon(
+            polygon,
+            closed=True,
+            facecolor="tab:orange",
+            alpha=0.3,
+            edgecolor="tab:orange",
+            label="7th-arc end-point spread",
+            zorder=2,
+        )
         patch.set_gid("endpoint-polygon")
         ax_map.add_patch(patch)
 
@@ -133,24 +146,57 @@ def plot_solutions(
         col = cmap(norm(eps[k])) if math.isfinite(eps[k]) else "k"
         lab = "trajectory" if k == 0 else "_trajectory"
         tr = s["trajectory"]
-        (ln,) = ax_map.plot([num(p["lon_deg"]) for p in tr], [num(p["lat_deg"]) for p in tr], color=col,
-                            lw=0.7 if many else 1.3, zorder=3, label=lab)  # fmt: skip
+        (ln,) = ax_map.plot(
+            [num(p["lon_deg"]) for p in tr],
+            [num(p["lat_deg"]) for p in tr],
+            color=col,
+            lw=0.7 if many else 1.3,
+            zorder=3,
+            label=lab,
+        )
         ln.set_gid("trajectory")
         hs = s["handshakes"]
-        (hm,) = ax_map.plot([num(h["lon_deg"]) for h in hs], [num(h["lat_deg"]) for h in hs], ls="none",
-                            marker="o", ms=2.5 if many else 4, mfc="white", mec=col, mew=0.8, zorder=4,
-                            label="handshakes" if k == 0 else "_handshakes")  # fmt: skip
+        (hm,) = ax_map.plot(
+            [num(h["lon_deg"]) for h in hs],
+            [num(h["lat_deg"]) for h in hs],
+            ls="none",
+            marker="o",
+            ms=2.5 if many else 4,
+            mfc="white",
+            mec=col,
+            mew=0.8,
+            zorder=4,
+            label="handshakes" if k == 0 else "_handshakes",
+        )
         hm.set_gid("handshakes")
         gl = s.get("glide_locus") or []
         if gl:
-            (g,) = ax_map.plot([num(p["lon_deg"]) for p in gl], [num(p["lat_deg"]) for p in gl], color=col,
-                               lw=0.8, ls=":", zorder=3, label="glide locus" if k == 0 else "_glide")  # fmt: skip
+            (g,) = ax_map.plot(
+                [num(p["lon_deg"]) for p in gl],
+                [num(p["lat_deg"]) for p in gl],
+                color=col,
+                lw=0.8,
+                ls=":",
+                zorder=3,
+                label="glide locus" if k == 0 else "_glide",
+            )
             g.set_gid("glide-locus")
 
     ends = np.array([[num(s["end_point"]["lon_deg"]), num(s["end_point"]["lat_deg"])] for s in solutions])
     ends = ends.reshape(-1, 2)
-    sc = ax_map.scatter(ends[:, 0], ends[:, 1], c=eps, cmap=cmap, norm=norm, s=30, marker="D",
-                        edgecolors="k", linewidths=0.5, zorder=5, label="end point")  # fmt: skip
+    sc = ax_map.scatter(
+        ends[:, 0],
+        ends[:, 1],
+        c=eps,
+        cmap=cmap,
+        norm=norm,
+        s=30,
+        marker="D",
+        edgecolors="k",
+        linewidths=0.5,
+        zorder=5,
+        label="end point",
+    )
     sc.set_gid("end-points")
     cb = fig.colorbar(sc, ax=ax_map, shrink=0.6, pad=0.01)
     cb.set_label("ε (km)")

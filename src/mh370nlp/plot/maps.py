@@ -49,16 +49,31 @@ def draw_arcs(ax, arcs, extent) -> list:
         ok = np.isfinite(lons) & (lons >= extent[0] + 0.5) & (lons <= extent[1] - 3.0) & (lats >= extent[2] + 0.5)
         if ok.any():
             k = int(np.flatnonzero(ok)[0])
-            ax.annotate(label, (lons[k], lats[k]), fontsize=7, color="0.35", xytext=(2, 2),
-                        textcoords="offset points", clip_on=True)  # fmt: skip
+            ax.annotate(
+                label,
+                (lons[k], lats[k]),
+                fontsize=7,
+                color="0.35",
+                xytext=(2, 2),
+                textcoords="offset points",
+                clip_on=True,
+            )
         lines.append(ln)
     return lines
 
 
 def draw_radar(ax):
     """The last radar fix, 18:22 UTC (gid ``radar-fix``)."""
-    (ln,) = ax.plot(RADAR_FIX_LON_DEG, RADAR_FIX_LAT_DEG, marker="*", ms=12, color="tab:red", ls="none",
-                    label="last radar fix", zorder=6)  # fmt: skip
+    (ln,) = ax.plot(
+        RADAR_FIX_LON_DEG,
+        RADAR_FIX_LAT_DEG,
+        marker="*",
+        ms=12,
+        color="tab:red",
+        ls="none",
+        label="last radar fix",
+        zorder=6,
+    )
     ln.set_gid("radar-fix")
     return ln
 

@@ -36,18 +36,36 @@ def residual_axes(ax_d, ax_bto, ax_bfo, solutions, eps, cmap, norm) -> None:
             r = np.array([num(h[key]) for h in have])
             used = np.array([bool(h.get("used_in_fit")) for h in have], dtype=bool)
             if t.size:
-                (a,) = ax.plot(t[used], r[used], ls="-", lw=0.6, marker="o", ms=3.5, color=col,
-                               label="used in fit" if k == 0 else "_u")  # fmt: skip
-                (b,) = ax.plot(t[~used], r[~used], ls="none", marker="o", ms=3.5, mfc="none", mec=col,
-                               label="not used" if k == 0 else "_n")  # fmt: skip
+                (a,) = ax.plot(
+                    t[used],
+                    r[used],
+                    ls="-",
+                    lw=0.6,
+                    marker="o",
+                    ms=3.5,
+                    color=col,
+                    label="used in fit" if k == 0 else "_u",
+                )
+                (b,) = ax.plot(
+                    t[~used],
+                    r[~used],
+                    ls="none",
+                    marker="o",
+                    ms=3.5,
+                    mfc="none",
+                    mec=col,
+                    label="not used" if k == 0 else "_n",
+                )
                 a.set_gid(key)
                 b.set_gid(key)
     ax_d.axhline(0.0, color="0.5", lw=0.5)
     ax_d.set_xlabel("arc")
     ax_d.set_ylabel("d_i (km)")
     ax_d.set_title("arc distance d_i (fitted arcs)", fontsize=9)
-    for ax, ylab, ttl in ((ax_bto, "BTO residual (µs)", "BTO residuals"), (ax_bfo, "BFO residual (Hz)",
-                                                                            "BFO residuals")):  # fmt: skip
+    for ax, ylab, ttl in (
+        (ax_bto, "BTO residual (µs)", "BTO residuals"),
+        (ax_bfo, "BFO residual (Hz)", "BFO residuals"),
+    ):
         ax.axhline(0.0, color="0.5", lw=0.5)
         ax.set_ylabel(ylab)
         ax.set_title(ttl, fontsize=9)

@@ -180,7 +180,10 @@ def read_result(path: str | Path) -> ResultInput:
         gpath = (folder or path.parent) / ENDPOINTS_FILE
         if gpath.is_file():
             endpoints = read_json(gpath)
-            if not (isinstance(endpoints, dict) and endpoints.get("type") == "FeatureCollection"
-                    and isinstance(endpoints.get("features"), list)):  # fmt: skip
+            if not (
+                isinstance(endpoints, dict)
+                and endpoints.get("type") == "FeatureCollection"
+                and isinstance(endpoints.get("features"), list)
+            ):
                 raise DocumentError(gpath, "not a GeoJSON FeatureCollection")
     return ResultInput(doc["kind"], path, doc, endpoints)

@@ -65,12 +65,47 @@ INFORMATION_CRITERION = {
     "n_residuals": "n: the residuals of chi2 (uncertainty.n_residuals)",
     "order": "modes by bic, lowest first; then the modes without a bic, in the order given",
 }
-TABLE = ("rank", "name", "navigation", "speed", "fuel_exhaustion", "status", "epsilon_km", "bto_rms_us",
-         "bfo_rms_hz", "bfo_bias_hz", "chi2", "n_parameters", "n_residuals", "bic", "delta_bic", "arc7_lat_deg",
-         "arc7_lon_deg", "end_lat_deg", "end_lon_deg", "fuel_error_s", "fuel_exhaustion_utc")  # fmt: skip
-RESULT_FIELDS = ("epsilon_km", "bto_rms_us", "bfo_rms_hz", "bfo_bias_hz", "fuel_exhaustion_utc", "arc7_lat_deg",
-                 "arc7_lon_deg", "arc7_sigma_along_km", "end_lat_deg", "end_lon_deg", "fuel_error_s", "chi2",
-                 "n_residuals", "bic", "delta_bic", "solution")  # fmt: skip
+TABLE = (
+    "rank",
+    "name",
+    "navigation",
+    "speed",
+    "fuel_exhaustion",
+    "status",
+    "epsilon_km",
+    "bto_rms_us",
+    "bfo_rms_hz",
+    "bfo_bias_hz",
+    "chi2",
+    "n_parameters",
+    "n_residuals",
+    "bic",
+    "delta_bic",
+    "arc7_lat_deg",
+    "arc7_lon_deg",
+    "end_lat_deg",
+    "end_lon_deg",
+    "fuel_error_s",
+    "fuel_exhaustion_utc",
+)
+RESULT_FIELDS = (
+    "epsilon_km",
+    "bto_rms_us",
+    "bfo_rms_hz",
+    "bfo_bias_hz",
+    "fuel_exhaustion_utc",
+    "arc7_lat_deg",
+    "arc7_lon_deg",
+    "arc7_sigma_along_km",
+    "end_lat_deg",
+    "end_lon_deg",
+    "fuel_error_s",
+    "chi2",
+    "n_residuals",
+    "bic",
+    "delta_bic",
+    "solution",
+)
 
 
 @dataclass(frozen=True)
@@ -156,11 +191,19 @@ def prepare(paths: Sequence[str | Path], out_dir: str | Path, *, weather: str | 
         base = load_problem(path)
         name = base.name
         if not FOLDER_NAME.fullmatch(name):
-            raise ProblemFileError(path, "name", f"{name!r} cannot name its sweep folder DIR/<name> (letters, "
-                                   "digits and . _ + -, starting with a letter or a digit)")  # fmt: skip
+            raise ProblemFileError(
+                path,
+                "name",
+                f"{name!r} cannot name its sweep folder DIR/<name> (letters, "
+                "digits and . _ + -, starting with a letter or a digit)",
+            )
         if name in seen:
-            raise ProblemFileError(path, "name", f"{name!r} is also the name of {seen[name]}: every mode needs a "
-                                   "name of its own (its sweep goes to DIR/<name>)")  # fmt: skip
+            raise ProblemFileError(
+                path,
+                "name",
+                f"{name!r} is also the name of {seen[name]}: every mode needs a "
+                "name of its own (its sweep goes to DIR/<name>)",
+            )
         seen[name] = str(path)
         problem = replace(base, objective=OBJECTIVE)
         sweep_settings(problem)
@@ -270,8 +313,10 @@ def mode_entry(mode: Mode, result: SweepResult, wall_time_s: float) -> dict[str,
 def rank_modes(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """The entries by BIC (lowest first), then those without one (solved first), in their order; each with its
     ``rank`` (1 = lowest BIC) and ``delta_bic``."""
-    order = sorted(range(len(entries)), key=lambda i: (entries[i]["bic"] is None, entries[i]["status"] != OK,
-                                                       entries[i]["bic"] or 0.0, i))  # fmt: skip
+    order = sorted(
+        range(len(entries)),
+        key=lambda i: (entries[i]["bic"] is None, entries[i]["status"] != OK, entries[i]["bic"] or 0.0, i),
+    )
     out = [dict(entries[i]) for i in order]
     ranked = [e for e in out if e["bic"] is not None]
     for k, e in enumerate(ranked, 1):
@@ -338,8 +383,10 @@ def _done_line(e: dict[str, Any]) -> str:
     if e["status"] != OK:
         return f"{head}; {e['reason']}"
     bic_text = "no BIC" if e["bic"] is None else f"BIC {e['bic']:.2f}"
-    return (f"{head}; best: epsilon {e['epsilon_km']:.2f} km, BTO RMS {e['bto_rms_us']:.1f} us, BFO RMS "
-            f"{e['bfo_rms_hz']:.2f} Hz, {bic_text}")  # fmt: skip
+    return (
+        f"{head}; best: epsilon {e['epsilon_km']:.2f} km, BTO RMS {e['bto_rms_us']:.1f} us, BFO RMS "
+        f"{e['bfo_rms_hz']:.2f} Hz, {bic_text}"
+    )
 
 
 def run_comparison(
@@ -365,12 +412,23 @@ def run_comparison(
     t_all = time.perf_counter()
     entries: list[dict[str, Any]] = []
     for i, m in enumerate(modes, 1):
-        say(f"[{i}/{len(modes)}] {m.name}: {m.problem.navigation}, {m.starts} start(s), sweep {SWEEP_METHOD} "
-            f"into {m.folder}")  # fmt: skip
+        say(
+            f"[{i}/{len(modes)}] {m.name}: {m.problem.navigation}, {m.starts} start(s), sweep {SWEEP_METHOD} "
+            f"into {m.folder}"
+        )
         t0 = time.perf_counter()
         try:
-            res = run_sweep(m.problem, m.folder, weather=weather, jobs=jobs, dask=dask, retry_failed=retry_failed,
-                            quiet=quiet, progress=progress, task=task)  # fmt: skip
+            res = run_sweep(
+                m.problem,
+                m.folder,
+                weather=weather,
+                jobs=jobs,
+                dask=dask,
+                retry_failed=retry_failed,
+                quiet=quiet,
+                progress=progress,
+                task=task,
+            )
         except SweepInterrupted as exc:
             raise ComparisonInterrupted([e["name"] for e in entries], m, exc) from None
         entries.append(mode_entry(m, res, time.perf_counter() - t0))

@@ -28,7 +28,11 @@ from typing import Any
 
 import numpy as np
 
+from ..inputs.problem import PARAMS
+
 INTERVALS = (50, 90, 95)
+
+SPLIT_CHI2 = 1.0  # a cell is halved along an axis when chi^2 changes by more than this over half its width
 
 
 def weighted_quantiles(x: np.ndarray, w: np.ndarray, qs) -> list[float]:
@@ -90,3 +94,19 @@ def cells_to_refine(mass: np.ndarray, share: float = 0.95, limit: int = 300) -> 
     c = np.cumsum(np.asarray(mass)[o])
     k = int(np.searchsorted(c, share * c[-1])) + 1 if c.size else 0
     return o[: min(k, limit)]
+
+
+def sibling_masks(chi2: np.ndarray, blocks: list[np.ndarray]) -> np.ndarray:
+    """The axes along which each new child is halved next: where chi^2 changes by more than SPLIT_CHI2 over
+    half its width, from it to its sibling along that axis (``blocks``: the split axes of each parent, whose
+    2**k children are consecutive, the first split axis the most significant bit)."""
+    out = np.zeros((chi2.size, len(PARAMS)), dtype=bool)
+    start = 0
+    for axes in blocks:
+        k = len(axes)
+        for c in range(2**k):
+            for j, d in enumerate(axes):
+                sib = start + (c ^ (1 << (k - 1 - j)))
+                out[start + c, d] = abs(chi2[start + c] - chi2[sib]) / 2.0 > SPLIT_CHI2 or not np.isfinite(chi2[sib])
+        start += 2**k
+    return out

@@ -415,11 +415,22 @@ def run_stage(
         with streams.writing(), interrupts(getattr(executor, "defers_signals", False)) as signals:
             try:
                 first = f"{len(stage.tasks)} {stage.noun}s" if stage.follow is None else f"{stage.name}"
-                say(f"{first}, {run.skipped} finished before: running {len(todo)} on {executor.name} into "
-                    f"{streams.folder}")  # fmt: skip
-                drive(executor, todo, stage.fn, emit, timeout_s=stage.timeout_s, retries=stage.retries, log=say,
-                      noun=stage.noun, capacity=executor.workers if stage.one_per_worker else None,
-                      signals=signals)  # fmt: skip
+                say(
+                    f"{first}, {run.skipped} finished before: running {len(todo)} on {executor.name} into "
+                    f"{streams.folder}"
+                )
+                drive(
+                    executor,
+                    todo,
+                    stage.fn,
+                    emit,
+                    timeout_s=stage.timeout_s,
+                    retries=stage.retries,
+                    log=say,
+                    noun=stage.noun,
+                    capacity=executor.workers if stage.one_per_worker else None,
+                    signals=signals,
+                )
                 completed = True
             except KeyboardInterrupt as exc:
                 run.signum = getattr(exc, "signum", signal.SIGINT)

@@ -123,8 +123,9 @@ class LocalPool:
         if self.pool is not None and not self.pool.active:  # broken (its tasks were failed as lost)
             self._shutdown(cancel=True)
         if self.pool is None:
-            self.pool = ProcessPool(max_workers=self.jobs, context=self.ctx, initializer=start_worker,
-                                    initargs=(os.getpid(), self.setup))  # fmt: skip
+            self.pool = ProcessPool(
+                max_workers=self.jobs, context=self.ctx, initializer=start_worker, initargs=(os.getpid(), self.setup)
+            )
         return self.pool
 
     def submit(self, fn: Callable, args: Any, *, timeout_s: float, key: str):
@@ -321,8 +322,13 @@ def _processing_on(dask_scheduler=None, keys=()):
 
 
 # ---------------------------------------------------------------------------------------- choice
-def executor_factory(jobs: int | None, dask: Any, n_tasks: int, mp_context: str = "spawn",
-                     worker_setup: tuple[Callable, tuple] | None = None) -> Callable[[], Any]:  # fmt: skip
+def executor_factory(
+    jobs: int | None,
+    dask: Any,
+    n_tasks: int,
+    mp_context: str = "spawn",
+    worker_setup: tuple[Callable, tuple] | None = None,
+) -> Callable[[], Any]:
     """What runs the tasks: ``dask`` (an address or a Client), else ``jobs`` local processes (default: the
     CPUs, at most one per task; 1 runs in this process), each started with ``worker_setup`` (:class:`LocalPool`;
     Dask's workers read the files the tasks name)."""

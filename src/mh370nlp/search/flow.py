@@ -14,10 +14,7 @@ and the screen of each ``[sweep.screen]`` box leads to basins and polishes only.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -28,6 +25,7 @@ from . import density as dens
 from . import region
 from .basins import MERGED, POLISH, Basin, find_basins, merge_into_regions, start_objective
 from .boxgrid import BoxGrid, split_cells
+from .boxstate import BoxState, Cells, content_id
 from .driver import Task
 from .profile import STAGE_MU_ORACLE, walk
 from .screen import FIELDS, join_parts
@@ -48,64 +46,32 @@ PRIORITY = {
     "document": 3,
 }
 MAX_DENSITY_ROUNDS = 4
-SPLIT_CHI2 = 1.0  # a cell is halved along an axis when chi^2 changes by more than this over half its width
-EXACT_FIELDS = ("epsilon_km", "chi2", "lat7_deg", "lon7_deg", "end_lat_deg", "end_lon_deg", "fuel_t7_kg",
-                "fuel_error_s", "left_grid")  # fmt: skip
-
-
-def content_id(*parts: Any) -> str:
-    text = json.dumps(parts, sort_keys=True, default=lambda o: np.asarray(o).tolist())
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-@dataclass
-class Cells:
-    """The density's cells of a region box beyond the grid points: refined children (parameters, corners)."""
-
-    params: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
-    lo: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
-    hi: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
-    split: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), dtype=bool))  # the axes its parent split
-    values: dict[str, np.ndarray] = field(default_factory=dict)
-
-    def __len__(self) -> int:
-        return int(self.params.shape[0])
-
-
-@dataclass
-class BoxState:
-    """What the pipeline knows of a region box: every evaluated grid point, the region's waves, the exact
-    values of the verified points, and the density's refinements."""
-
-    grid: BoxGrid
-    strides: dict[str, int]
-    screen_flat: np.ndarray
-    values: dict[str, np.ndarray] = field(default_factory=dict)
-    evaluated: np.ndarray | None = None  # by the screen's integrator (screen or region)
-    from_screen: np.ndarray | None = None
-    waves: list[int] = field(default_factory=list)
-    closed: bool = False
-    exact: dict[str, np.ndarray] = field(default_factory=dict)
-    exact_flat: np.ndarray | None = None
-    replaced: np.ndarray | None = None  # grid points whose cell the density refined into children
-    children: Cells = field(default_factory=Cells)
-    rounds: list[dict] = field(default_factory=list)
-    density_done: bool = False
-    pending_round: dict | None = None
-
-    def __post_init__(self) -> None:
-        n = self.grid.size
-        self.evaluated = np.zeros(n, dtype=bool)
-        self.from_screen = np.zeros(n, dtype=bool)
-        self.replaced = np.zeros(n, dtype=bool)
+EXACT_FIELDS = (
+    "epsilon_km",
+    "chi2",
+    "lat7_deg",
+    "lon7_deg",
+    "end_lat_deg",
+    "end_lon_deg",
+    "fuel_t7_kg",
+    "fuel_error_s",
+    "left_grid",
+)
 
 
 class Flow:
     """The pipeline's dependencies (see the module doc).  ``base`` holds the arguments every task carries
     (problem or overrides, inputs, setup); ``problem`` is the problem as the sweep solves it."""
 
-    def __init__(self, problem: Problem, base: dict, region_boxes: list[str], grids: dict[str, BoxGrid],
-                 spec: dict[str, dict], jobs: int):  # fmt: skip
+    def __init__(
+        self,
+        problem: Problem,
+        base: dict,
+        region_boxes: list[str],
+        grids: dict[str, BoxGrid],
+        spec: dict[str, dict],
+        jobs: int,
+    ):
         self.problem = problem
         self.sw = problem.sweep
         self.base = base
@@ -140,8 +106,15 @@ class Flow:
         if self.jobs > 1 and self.base.get("problem") is None:
             start = self.problem.default_start()
             args = {**self.base, "kind": "prepare", "start": {"id": "prepare", "box": "", "params": start}}
-            tasks.insert(0, Task(id=content_id("prepare", self.base["setup"]), args=args, priority=PRIORITY["prepare"],
-                                 fields={"stage": "prepare"}))  # fmt: skip
+            tasks.insert(
+                0,
+                Task(
+                    id=content_id("prepare", self.base["setup"]),
+                    args=args,
+                    priority=PRIORITY["prepare"],
+                    fields={"stage": "prepare"},
+                ),
+            )
         return tasks
 
     # ------------------------------------------------------------------------------------- the follow
@@ -159,8 +132,15 @@ class Flow:
         return []
 
     # ------------------------------------------------------------------------------------- batches
-    def _evaluate(self, stage: str, box: str, flat, points: dict[str, np.ndarray], kind: str = "evaluate",
-                  meta: dict | None = None) -> list[Task]:  # fmt: skip
+    def _evaluate(
+        self,
+        stage: str,
+        box: str,
+        flat,
+        points: dict[str, np.ndarray],
+        kind: str = "evaluate",
+        meta: dict | None = None,
+    ) -> list[Task]:
         """The tasks that evaluate ``points`` (grid points ``flat``, or children: ``flat`` None) in chunks."""
         n = int(np.asarray(points["fl"]).size)
         integrator = {"kind": "exact"} if kind == "exact" else self.spec[box]
@@ -171,15 +151,33 @@ class Flow:
         split = min(self.jobs, n // SPLIT_POINTS[kind])
         chunks = max(1, math.ceil(n / CHUNK_POINTS), split)
         size = math.ceil(n / chunks)
-        self.batches[batch] = {"stage": stage, "box": box, "n": chunks, "size": size, "parts": {}, "flat": flat,
-                               "points": pts, "meta": meta or {}}  # fmt: skip
+        self.batches[batch] = {
+            "stage": stage,
+            "box": box,
+            "n": chunks,
+            "size": size,
+            "parts": {},
+            "flat": flat,
+            "points": pts,
+            "meta": meta or {},
+        }
         tasks = []
         for c in range(chunks):
             sl = slice(c * size, (c + 1) * size)
-            args = {**self.base, "kind": kind, "integrator": integrator,
-                    "points": {k: v[sl].tolist() for k, v in pts.items()}}  # fmt: skip
-            fields = {"stage": stage, "box": box, "batch": batch, "chunk": c, "chunks": chunks,
-                      "n_points": int(pts["fl"][sl].size)}  # fmt: skip
+            args = {
+                **self.base,
+                "kind": kind,
+                "integrator": integrator,
+                "points": {k: v[sl].tolist() for k, v in pts.items()},
+            }
+            fields = {
+                "stage": stage,
+                "box": box,
+                "batch": batch,
+                "chunk": c,
+                "chunks": chunks,
+                "n_points": int(pts["fl"][sl].size),
+            }
             prio = PRIORITY[stage]
             tasks.append(Task(id=content_id(batch, c, chunks), args=args, fields=fields, priority=prio))
         return tasks
@@ -245,8 +243,9 @@ class Flow:
         st = self.boxes[b["box"]]
         flat = np.asarray(b["flat"])
         self._store(st, flat, v)
-        return self._region_wave(st, region.next_wave(st.grid, st.values["epsilon_km"], st.evaluated,
-                                                      self.sw.threshold_km))  # fmt: skip
+        return self._region_wave(
+            st, region.next_wave(st.grid, st.values["epsilon_km"], st.evaluated, self.sw.threshold_km)
+        )
 
     def _verify(self, st: BoxState) -> list[Task]:
         flat = region.to_verify(st.values["epsilon_km"], st.evaluated, self.sw.threshold_km)
@@ -287,13 +286,13 @@ class Flow:
             "lat7_deg": np.concatenate([v["lat7_deg"][grid_flat], st.children.values.get("lat7_deg", np.zeros(0))]),
             "fuel_error_s": np.concatenate(
                 [v["fuel_error_s"][grid_flat], st.children.values.get("fuel_error_s", np.zeros(0))]
-            ),  # fmt: skip
+            ),
             "volume": np.concatenate(
                 [
                     np.where(kind == 0, vol_total[grid_flat], vol[grid_flat]),
                     np.prod(st.children.hi - st.children.lo, axis=1),
                 ]
-            ),  # fmt: skip
+            ),
             "kind": np.concatenate([kind, np.full(len(st.children), 2)]),
             "ref": np.concatenate([grid_flat, np.arange(len(st.children))]),
         }
@@ -333,15 +332,22 @@ class Flow:
         hi = np.concatenate(hi) if hi else np.zeros((0, 4))
         child = 0.5 * (lo + hi)
         allp = {k: np.concatenate([gp[k], child[:, d]]) for d, k in enumerate(PARAMS)}
-        st.pending_round = {"median": d["median_lat_deg"], "cells": int(len(pick)), "flat": flat_new, "lo": lo,
-                            "hi": hi, "replace": replace, "blocks": blocks}  # fmt: skip
+        st.pending_round = {
+            "median": d["median_lat_deg"],
+            "cells": int(len(pick)),
+            "flat": flat_new,
+            "lo": lo,
+            "hi": hi,
+            "replace": replace,
+            "blocks": blocks,
+        }
         if allp["fl"].size == 0:
             st.pending_round = None
             return self._finish_density(st)
         return self._evaluate("density", g.name, None, allp, meta={"round": len(st.rounds) + 1})
 
     def _split_axes(self, st: BoxState, ref: int) -> np.ndarray:
-        """The axes along which a grid point's cell is halved: where chi^2 changes by more than SPLIT_CHI2 from
+        """The axes along which a grid point's cell is halved: where chi^2 changes by more than dens.SPLIT_CHI2 from
         it to an evaluated neighbour over half the step (or where no neighbour is evaluated)."""
         g, chi2 = st.grid, st.values["chi2"]
         idx = g.index([ref])[0]
@@ -357,7 +363,7 @@ class Flow:
                     f = int(g.flat(j[None, :])[0])
                     if st.evaluated[f] and np.isfinite(chi2[f]):
                         diffs.append(abs(chi2[f] - chi2[ref]) / 2.0)
-            mask[d] = (not diffs) or max(diffs) > SPLIT_CHI2
+            mask[d] = (not diffs) or max(diffs) > dens.SPLIT_CHI2
         return mask
 
     def _on_density(self, b: dict, v: dict[str, np.ndarray]) -> list[Task]:
@@ -374,7 +380,7 @@ class Flow:
                 keep[ref] = False
         ch = st.children
         new_vals = {k: np.asarray(v[k])[nf:] for k in ("chi2", "lat7_deg", "fuel_error_s", "epsilon_km")}
-        pr["split"] = _sibling_masks(new_vals["chi2"], pr["blocks"])
+        pr["split"] = dens.sibling_masks(new_vals["chi2"], pr["blocks"])
         st.children = Cells(
             params=np.concatenate([ch.params[keep], 0.5 * (pr["lo"] + pr["hi"])]),
             lo=np.concatenate([ch.lo[keep], pr["lo"]]),
@@ -385,9 +391,16 @@ class Flow:
         cells = self.density_cells(st)
         d = dens.arc7_density(cells["lat7_deg"], dens.masses(cells["chi2"], cells["volume"]), self.sw.density_bin_deg)
         shift = abs(d["median_lat_deg"] - pr["median"]) if d else math.nan
-        st.rounds.append({"round": len(st.rounds) + 1, "refined_cells": pr["cells"], "points": int(v["chi2"].size),
-                          "median_before_deg": pr["median"], "median_lat_deg": d["median_lat_deg"] if d else None,
-                          "shift_deg": shift})  # fmt: skip
+        st.rounds.append(
+            {
+                "round": len(st.rounds) + 1,
+                "refined_cells": pr["cells"],
+                "points": int(v["chi2"].size),
+                "median_before_deg": pr["median"],
+                "median_lat_deg": d["median_lat_deg"] if d else None,
+                "shift_deg": shift,
+            }
+        )
         st.pending_round = None
         if shift >= self.sw.density_tol_deg:
             return self._density_round(st)
@@ -407,11 +420,19 @@ class Flow:
     def _solve(self, stage: str, box: str, params: dict[str, float], **fields) -> Task:
         p = {k: float(params[k]) for k in PARAMS}
         sid = start_id(f"pipeline:{box}", p)
-        args = {**self.base, "kind": "solve", "start": {"id": sid, "box": box, "params": p},
-                "mu_oracle": STAGE_MU_ORACLE[stage]}  # fmt: skip
+        args = {
+            **self.base,
+            "kind": "solve",
+            "start": {"id": sid, "box": box, "params": p},
+            "mu_oracle": STAGE_MU_ORACLE[stage],
+        }
         key = self.problem.param_key
-        return Task(id=sid, args=args, priority=PRIORITY["solve"], fields={"stage": stage, "box": box, "fl": p["fl"],
-                    "start": {key(k): v for k, v in p.items()}, **fields})  # fmt: skip
+        return Task(
+            id=sid,
+            args=args,
+            priority=PRIORITY["solve"],
+            fields={"stage": stage, "box": box, "fl": p["fl"], "start": {key(k): v for k, v in p.items()}, **fields},
+        )
 
     def _document(self, record: dict, payload: Any) -> list[Task]:
         """The task that writes the solution document of a solve's optimum (none for a failed solve)."""
@@ -419,9 +440,19 @@ class Flow:
             return []
         keep = ("box", "fl", "basin", "direction", "start")
         args = {**self.base, "kind": "document", "result": payload["nlp"]}
-        return [Task(id=content_id("document", record["id"]), args=args, priority=PRIORITY["document"],
-                     fields={"stage": "document", "of": record["stage"], "solve": record["id"],
-                             **{k: record[k] for k in keep if k in record}})]  # fmt: skip
+        return [
+            Task(
+                id=content_id("document", record["id"]),
+                args=args,
+                priority=PRIORITY["document"],
+                fields={
+                    "stage": "document",
+                    "of": record["stage"],
+                    "solve": record["id"],
+                    **{k: record[k] for k in keep if k in record},
+                },
+            )
+        ]
 
     def _on_document(self, record: dict, payload: Any) -> list[Task]:
         if payload is not None:
@@ -478,8 +509,11 @@ class Flow:
         box, fl = record.get("box"), float(record.get("fl"))
         if record.get("status") == SOLVER_FAILED and not record.get("fallback"):
             # IPOPT lost its way from the neighbour's optimum: once more from the best grid point at this FL
-            return [self._solve("profile", box, self._fallback_start(box, fl), direction=record.get("direction"),
-                                fallback=True)]  # fmt: skip
+            return [
+                self._solve(
+                    "profile", box, self._fallback_start(box, fl), direction=record.get("direction"), fallback=True
+                )
+            ]
         self.profile_solves[box][fl] = record
         if not record.get("success"):
             self.profile[box][fl] = record  # no document: the solve's record says why
@@ -552,22 +586,6 @@ class Flow:
 
     def merged_basins(self) -> list[Basin]:
         return [b for b in self.basins if b.status == MERGED]
-
-
-def _sibling_masks(chi2: np.ndarray, blocks: list[np.ndarray]) -> np.ndarray:
-    """The axes along which each new child is halved next: where chi^2 changes by more than SPLIT_CHI2 over
-    half its width, from it to its sibling along that axis (``blocks``: the split axes of each parent, whose
-    2**k children are consecutive, the first split axis the most significant bit)."""
-    out = np.zeros((chi2.size, len(PARAMS)), dtype=bool)
-    start = 0
-    for axes in blocks:
-        k = len(axes)
-        for c in range(2**k):
-            for j, d in enumerate(axes):
-                sib = start + (c ^ (1 << (k - 1 - j)))
-                out[start + c, d] = abs(chi2[start + c] - chi2[sib]) / 2.0 > SPLIT_CHI2 or not np.isfinite(chi2[sib])
-        start += 2**k
-    return out
 
 
 def _optimum(record: dict) -> dict[str, float] | None:

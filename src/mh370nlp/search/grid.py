@@ -58,8 +58,20 @@ from .likelihood import Likelihood
 
 AXIS_NAMES = PARAMS  # ("ttt_min", "tk_deg", "speed", "fl"): the axis order of the 4-D grid and its flat index
 WEATHER_EVALS = ("fast", "uvt")
-_ARRAYS = ("ttt_min", "tk_deg", "speed", "fl", "epsilon_km", "d_km", "fuel_t7_kg", "fuel_error_s", "lat_deg",
-           "lon_deg", "gs_kt", "left_grid")  # fmt: skip
+_ARRAYS = (
+    "ttt_min",
+    "tk_deg",
+    "speed",
+    "fl",
+    "epsilon_km",
+    "d_km",
+    "fuel_t7_kg",
+    "fuel_error_s",
+    "lat_deg",
+    "lon_deg",
+    "gs_kt",
+    "left_grid",
+)
 _PER_POINT = _ARRAYS[4:]  # what the evaluator returns per trajectory
 
 
@@ -298,8 +310,10 @@ class GridResult:
         s = f"GridResult({len(self)} points, {n_ok} with epsilon <= 25 km, {self.wall_time_s:.1f} s"
         if best is not None:
             p = self.params(best)
-            s += (f"; best {self.epsilon_km[best]:.2f} km at TTT {p['ttt_min']:g} TK {p['tk_deg']:g} "
-                  f"{self.speed_key} {p['speed']:g} FL {p['fl']:g}")  # fmt: skip
+            s += (
+                f"; best {self.epsilon_km[best]:.2f} km at TTT {p['ttt_min']:g} TK {p['tk_deg']:g} "
+                f"{self.speed_key} {p['speed']:g} FL {p['fl']:g}"
+            )
         return s + ")"
 
     # ------------------------------------------------------------------------------- families
@@ -380,8 +394,9 @@ class GridResult:
             "grid": self.axes is not None,
         }
         buf = io.BytesIO()
-        np.savez_compressed(buf, arc_names=np.array(self.arc_names, dtype=str), meta=np.array(json.dumps(meta)),
-                            **arrays)  # fmt: skip
+        np.savez_compressed(
+            buf, arc_names=np.array(self.arc_names, dtype=str), meta=np.array(json.dumps(meta)), **arrays
+        )
         return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
@@ -437,8 +452,9 @@ def grid_search(
     axes = box_axes(problem, box)
     mesh = np.meshgrid(*(axes[k] for k in AXIS_NAMES), indexing="ij")
     points = {k: m.ravel() for k, m in zip(AXIS_NAMES, mesh, strict=True)}
-    res = evaluate_points(problem, weather, points, chunk_size=chunk_size, progress=progress,
-                          weather_eval=weather_eval, workers=workers)  # fmt: skip
+    res = evaluate_points(
+        problem, weather, points, chunk_size=chunk_size, progress=progress, weather_eval=weather_eval, workers=workers
+    )
     res.axes = axes
     res.meta["box"] = box
     return res
@@ -470,8 +486,9 @@ def evaluate_points(
         idx = np.flatnonzero(cols["fl"] == fl)
         chunks += [(float(fl), idx[a : a + chunk_size]) for a in range(0, idx.size, chunk_size)]
     n_arcs = len(ev.arc_names)
-    out = {k: np.empty((n, n_arcs)) if k in ("d_km", "lat_deg", "lon_deg", "gs_kt") else np.empty(n)
-           for k in _PER_POINT}  # fmt: skip
+    out = {
+        k: np.empty((n, n_arcs)) if k in ("d_km", "lat_deg", "lon_deg", "gs_kt") else np.empty(n) for k in _PER_POINT
+    }
     out["left_grid"] = np.zeros(n, dtype=bool)
     stats = {"weather_s": 0.0, "integration_s": 0.0}
     done = 0
@@ -517,8 +534,14 @@ def evaluate_points(
         "weather_s": stats["weather_s"],
         "arithmetic_s": stats["integration_s"] - stats["weather_s"],
     }
-    return GridResult(**{k: cols[k] for k in AXIS_NAMES}, **out, arc_names=ev.arc_names, wall_time_s=wall,
-                      speed_key=problem.speed_key, meta=meta)  # fmt: skip
+    return GridResult(
+        **{k: cols[k] for k in AXIS_NAMES},
+        **out,
+        arc_names=ev.arc_names,
+        wall_time_s=wall,
+        speed_key=problem.speed_key,
+        meta=meta,
+    )
 
 
 _WORKER_EVALUATOR: GridEvaluator | None = None
@@ -526,8 +549,21 @@ _WORKER_EVALUATOR: GridEvaluator | None = None
 
 def _weather_fields(w: WeatherGrid) -> dict[str, Any]:
     """The defining fields of a weather grid (plain arrays: cheap to pickle, no interpolant caches)."""
-    names = ("path", "sha256", "times_s", "pressures_hpa", "lats_deg", "lons_deg", "u_ms", "v_ms", "t_k", "method",
-             "out_of_domain", "notes", "winds_off")  # fmt: skip
+    names = (
+        "path",
+        "sha256",
+        "times_s",
+        "pressures_hpa",
+        "lats_deg",
+        "lons_deg",
+        "u_ms",
+        "v_ms",
+        "t_k",
+        "method",
+        "out_of_domain",
+        "notes",
+        "winds_off",
+    )
     return {k: getattr(w, k) for k in names}
 
 

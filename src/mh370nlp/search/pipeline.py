@@ -63,8 +63,13 @@ def run_task(task: dict) -> dict:
     """The task function of the pipeline (every executor): an evaluation, a solve or a preparation."""
     from . import profile, screen
 
-    fn = {"evaluate": screen.evaluate_task, "exact": screen.exact_task, "solve": profile.solve_task,
-          "document": profile.document_task, "prepare": profile.prepare_task}.get(task["kind"])  # fmt: skip
+    fn = {
+        "evaluate": screen.evaluate_task,
+        "exact": screen.exact_task,
+        "solve": profile.solve_task,
+        "document": profile.document_task,
+        "prepare": profile.prepare_task,
+    }.get(task["kind"])
     if fn is None:
         raise ValueError(f"unknown task kind {task['kind']!r}")
     t = time.process_time()
@@ -164,9 +169,18 @@ def run_pipeline(
     }
     n_jobs = 1 if in_process else (jobs or 2)
     flow = Flow(eff, base, list(region), grids, screen_spec(eff, grids), n_jobs)
-    stage = Stage(name="pipeline", tasks=flow.initial_tasks(), fn=task, timeout_s=float(sw.timeout_s),
-                  retries=int(sw.retries), noun="task", score=None, record_defaults=RECORD_DEFAULTS,
-                  follow=flow, one_per_worker=True)  # fmt: skip
+    stage = Stage(
+        name="pipeline",
+        tasks=flow.initial_tasks(),
+        fn=task,
+        timeout_s=float(sw.timeout_s),
+        retries=int(sw.retries),
+        noun="task",
+        score=None,
+        record_defaults=RECORD_DEFAULTS,
+        follow=flow,
+        one_per_worker=True,
+    )
     show = (not quiet) and (sys.stderr.isatty() if progress is None else progress)
     quiet_log = (lambda msg: None) if quiet and log is None else log
     out = Path(out_dir)
@@ -174,9 +188,16 @@ def run_pipeline(
         streams = Streams(out, setup, records=RUNS_FILE, payloads=RESULTS_FILE, payload_key="result")
         make = executor_factory(jobs, dask, 1024, mp_context, worker_setup=worker_setup)
         run = run_stage(stage, streams, make, retry_failed=retry_failed, show_progress=show, log=quiet_log)
-        summary, paths = write_pipeline_outputs(out, flow, problem=problem, weather=grid_w, inputs=inputs,
-                                                setup=setup, interrupted=run.interrupted,
-                                                wall_time_s=time.perf_counter() - t_start)  # fmt: skip
+        summary, paths = write_pipeline_outputs(
+            out,
+            flow,
+            problem=problem,
+            weather=grid_w,
+            inputs=inputs,
+            setup=setup,
+            interrupted=run.interrupted,
+            wall_time_s=time.perf_counter() - t_start,
+        )
     result = SweepResult(out, summary, flow.records, run.ran, run.skipped, run.interrupted, paths, run.backend)
     if run.stopped is not None:
         raise SweepStopped(f"{run.stopped}; what finished is kept in {out}", result)

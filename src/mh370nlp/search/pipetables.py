@@ -79,7 +79,7 @@ def optimum_rows(flow, docs: list[dict]) -> list[dict[str, Any]]:
                 "kind": "optimum",
                 "parameters": {
                     prob.param_key(k): p["tk_unwrapped_deg" if k == "tk_deg" else prob.param_key(k)] for k in PARAMS
-                },  # fmt: skip
+                },
                 "epsilon_km": d["epsilon_km"],
                 "chi2": (d.get("uncertainty") or {}).get("chi2"),
                 "lat7_deg": end.get("t7_lat_deg", t7["lat_deg"] if t7 else None),
@@ -137,7 +137,7 @@ def density_summary(flow, box: str) -> dict[str, Any] | None:
             "BTO/sigma_BTO and BFO/sigma_BFO (the bias marginalised)"
             if prob.objective == "bto+bfo"
             else "BTO/sigma_BTO"
-        ),  # fmt: skip
+        ),
         "latitude": "of the trajectory at t7 (its 7th-arc crossing)",
         **d,
         "cells": int(cells["chi2"].size),
@@ -149,9 +149,23 @@ def density_summary(flow, box: str) -> dict[str, Any] | None:
 
 
 # -------------------------------------------------------------------------------------- flight levels
-FL_COLUMNS = ["fl", "region_consistent", "region_min_epsilon_km", "region_fuel_confirmed", "nlp_status",
-              "nlp_epsilon_km", "nlp_ttt_min", "nlp_tk_deg", "nlp_speed", "nlp_fuel_error_pct", "nlp_fuel_confirmed",
-              "nlp_sigma_along_arc7_km", "nlp_end_lat_deg", "nlp_end_lon_deg", "note"]  # fmt: skip
+FL_COLUMNS = [
+    "fl",
+    "region_consistent",
+    "region_min_epsilon_km",
+    "region_fuel_confirmed",
+    "nlp_status",
+    "nlp_epsilon_km",
+    "nlp_ttt_min",
+    "nlp_tk_deg",
+    "nlp_speed",
+    "nlp_fuel_error_pct",
+    "nlp_fuel_confirmed",
+    "nlp_sigma_along_arc7_km",
+    "nlp_end_lat_deg",
+    "nlp_end_lon_deg",
+    "note",
+]
 
 
 def flight_level_rows(flow, box: str, docs: dict[str, dict]) -> list[dict[str, Any]]:
@@ -163,9 +177,12 @@ def flight_level_rows(flow, box: str, docs: dict[str, dict]) -> list[dict[str, A
     for fl in st.grid.axes["fl"]:
         here = [p for p in pts if abs(p["parameters"]["fl"] - fl) < 1e-6]
         rec = flow.profile.get(box, {}).get(float(fl))
-        row = {"fl": float(fl), "region_consistent": len(here),
-               "region_min_epsilon_km": min((p["epsilon_km"] for p in here), default=None),
-               "region_fuel_confirmed": sum(1 for p in here if p["fuel_confirmed"])}  # fmt: skip
+        row = {
+            "fl": float(fl),
+            "region_consistent": len(here),
+            "region_min_epsilon_km": min((p["epsilon_km"] for p in here), default=None),
+            "region_fuel_confirmed": sum(1 for p in here if p["fuel_confirmed"]),
+        }
         if rec is None:
             row["nlp_status"] = "not-run"
             row["note"] = "no basin in the box" if basin is None and box in flow.awaiting else "not reached"
@@ -176,20 +193,39 @@ def flight_level_rows(flow, box: str, docs: dict[str, dict]) -> list[dict[str, A
                 o, doc = rec["optimum"], docs.get(rec["id"]) or {}
                 unc = (doc.get("uncertainty") or {}).get("arc7_crossing") or {}
                 pct = rec.get("fuel_error_pct")
-                row.update(nlp_epsilon_km=rec["epsilon_km"], nlp_ttt_min=o["ttt_min"], nlp_tk_deg=o["tk_deg"],
-                           nlp_speed=o.get(prob.speed_key), nlp_fuel_error_pct=pct,
-                           nlp_fuel_confirmed=pct is not None and abs(pct) <= prob.fuel_confirmed_pct,
-                           nlp_sigma_along_arc7_km=unc.get("sigma_along_km"),
-                           nlp_end_lat_deg=rec["end_point"]["lat_deg"],
-                           nlp_end_lon_deg=rec["end_point"]["lon_deg"])  # fmt: skip
+                row.update(
+                    nlp_epsilon_km=rec["epsilon_km"],
+                    nlp_ttt_min=o["ttt_min"],
+                    nlp_tk_deg=o["tk_deg"],
+                    nlp_speed=o.get(prob.speed_key),
+                    nlp_fuel_error_pct=pct,
+                    nlp_fuel_confirmed=pct is not None and abs(pct) <= prob.fuel_confirmed_pct,
+                    nlp_sigma_along_arc7_km=unc.get("sigma_along_km"),
+                    nlp_end_lat_deg=rec["end_point"]["lat_deg"],
+                    nlp_end_lon_deg=rec["end_point"]["lon_deg"],
+                )
         rows.append(row)
     return rows
 
 
 # ---------------------------------------------------------------------------------------------- files
-CONSISTENT_COLUMNS = ["kind", "optimum", "epsilon_km", "ttt_min", "tk_deg", "speed", "fl", "lat7_deg",
-                      "lon7_deg", "end_lat_deg", "end_lon_deg", "fuel_error_pct", "fuel_error_s", "fuel_confirmed",
-                      "chi2"]  # fmt: skip
+CONSISTENT_COLUMNS = [
+    "kind",
+    "optimum",
+    "epsilon_km",
+    "ttt_min",
+    "tk_deg",
+    "speed",
+    "fl",
+    "lat7_deg",
+    "lon7_deg",
+    "end_lat_deg",
+    "end_lon_deg",
+    "fuel_error_pct",
+    "fuel_error_s",
+    "fuel_confirmed",
+    "chi2",
+]
 
 
 def consistent_table(rows: list[dict], speed_key: str) -> tuple[list[str], list[dict]]:
@@ -207,14 +243,29 @@ def consistent_table(rows: list[dict], speed_key: str) -> tuple[list[str], list[
 def _pseudo_docs(rows: list[dict], problem) -> list[dict]:
     """Region points in the shape the end-point spread and the GeoJSON read."""
     sat = {"ephemeris": problem.ephemeris, "bto_bias_us": problem.bto_bias_us}
-    return [{"success": True, "epsilon_km": r["epsilon_km"], "problem": sat, "parameters": r["parameters"],
-             "end_point": {"lat_deg": r["end_lat_deg"], "lon_deg": r["end_lon_deg"]}} for r in rows]  # fmt: skip
+    return [
+        {
+            "success": True,
+            "epsilon_km": r["epsilon_km"],
+            "problem": sat,
+            "parameters": r["parameters"],
+            "end_point": {"lat_deg": r["end_lat_deg"], "lon_deg": r["end_lon_deg"]},
+        }
+        for r in rows
+    ]
 
 
 def write_pipeline_outputs(out: Path, flow, *, problem, weather, inputs, setup, interrupted, wall_time_s):
     """Write summary.json and the tables; returns (summary, paths)."""
-    summary = build_pipeline_summary(flow, problem=problem, weather=weather, inputs=inputs, setup=setup,
-                                     interrupted=interrupted, wall_time_s=wall_time_s)  # fmt: skip
+    summary = build_pipeline_summary(
+        flow,
+        problem=problem,
+        weather=weather,
+        inputs=inputs,
+        setup=setup,
+        interrupted=interrupted,
+        wall_time_s=wall_time_s,
+    )
     paths = [write_document(out / SUMMARY_FILE, summary, indent=1)]
     thr, key = summary["threshold_km"], problem.speed_key
     region_rows = [p for r in summary["region"] for p in r["points"]]
@@ -245,8 +296,15 @@ def density_csv(d: dict | None) -> str:
     if fc:
         for a, p in zip(fc["bins_lat_deg"][:-1], fc["probability"], strict=True):
             fmap[round(a, 6)] = p * fc["probability_mass"]
-    rows = [{"lat_lower_deg": a, "lat_upper_deg": b, "probability": p, "probability_fuel_confirmed":
-             fmap.get(round(a, 6), 0.0)} for a, b, p in zip(edges[:-1], edges[1:], prob, strict=True)]  # fmt: skip
+    rows = [
+        {
+            "lat_lower_deg": a,
+            "lat_upper_deg": b,
+            "probability": p,
+            "probability_fuel_confirmed": fmap.get(round(a, 6), 0.0),
+        }
+        for a, b, p in zip(edges[:-1], edges[1:], prob, strict=True)
+    ]
     return tables.to_csv(cols, rows)
 
 
@@ -255,10 +313,19 @@ def build_pipeline_summary(flow, *, problem, weather, inputs, setup, interrupted
     nlp += [r for r in flow.records if r.get("stage") in ("polish", "profile") and not r.get("success")]
     docs = flow.docs
     boxes = list(flow.grids)
-    summary = build_summary(problem, method="pipeline", weather=weather_info(weather, inputs.weather.path),
-                            inputs=inputs, boxes=boxes, threshold_km=flow.sw.threshold_km, records=nlp,
-                            solution_docs=docs, n_starts=len(nlp), setup=setup,
-                            interrupted=interrupted)  # fmt: skip
+    summary = build_summary(
+        problem,
+        method="pipeline",
+        weather=weather_info(weather, inputs.weather.path),
+        inputs=inputs,
+        boxes=boxes,
+        threshold_km=flow.sw.threshold_km,
+        records=nlp,
+        solution_docs=docs,
+        n_starts=len(nlp),
+        setup=setup,
+        interrupted=interrupted,
+    )
     region = [region_summary(flow, b) for b in flow.boxes]
     pts = [p for r in region for p in r["points"]]
     summary["schema_version"] = SCHEMA_VERSION
@@ -276,13 +343,17 @@ def build_pipeline_summary(flow, *, problem, weather, inputs, setup, interrupted
     summary["arc7_density"] = density_summary(flow, next(iter(flow.boxes))) if flow.boxes else None
     summary["stages"] = stage_times(flow.records, wall_time_s)
     outside = [b for b in flow.basins if b.status == OUTSIDE]
-    summary["outside_weather"] = None if not outside else {
-        "basins": len(outside),
-        "boxes": sorted({b.box for b in outside}),
-        "message": f"{len(outside)} basin(s) of the screen leave the weather grid "
-                   f"{Path(str(weather.path)).name} ({_grid_span(weather)}): the family could not be evaluated "
-                   f"with this weather; give {WEATHER_HINT}",
-    }  # fmt: skip
+    summary["outside_weather"] = (
+        None
+        if not outside
+        else {
+            "basins": len(outside),
+            "boxes": sorted({b.box for b in outside}),
+            "message": f"{len(outside)} basin(s) of the screen leave the weather grid "
+            f"{Path(str(weather.path)).name} ({_grid_span(weather)}): the family could not be evaluated "
+            f"with this weather; give {WEATHER_HINT}",
+        }
+    )
     return json_safe(summary)
 
 
@@ -324,20 +395,27 @@ def format_pipeline_report(summary: dict[str, Any], *, top: int = 10) -> str:
     """The end-of-run report of the pipeline."""
     lines = []
     c = summary["counts"]
-    lines.append(f"trajectories evaluated {c.get('evaluated', 0)}, NLP solves {c.get('solves', 0)} "
-                 f"({c.get('succeeded', 0)} converged), basins {len(summary.get('basins') or [])}")  # fmt: skip
+    lines.append(
+        f"trajectories evaluated {c.get('evaluated', 0)}, NLP solves {c.get('solves', 0)} "
+        f"({c.get('succeeded', 0)} converged), basins {len(summary.get('basins') or [])}"
+    )
     for b in summary.get("basins") or []:
         best = b["best"]
         pol = b.get("polish") or {}
         what = b["status"] if b["status"] != "polish" else f"polished: {pol.get('status', 'pending')}"
-        lines.append(f"  basin {b['box']}: {b['screen_points']} screen points, best epsilon "
-                     f"{b['epsilon_km']:.1f} km at TK {best['tk_deg']:g} FL {best['fl']:g}: {what}")  # fmt: skip
+        lines.append(
+            f"  basin {b['box']}: {b['screen_points']} screen points, best epsilon "
+            f"{b['epsilon_km']:.1f} km at TK {best['tk_deg']:g} FL {best['fl']:g}: {what}"
+        )
     ow = summary.get("outside_weather")
     if ow:
         lines += ["", f"outside the weather: {ow['message']}"]
     for b, rows in (summary.get("flight_levels") or {}).items():
-        key = next((k for k in rows[0] if k.startswith("nlp_") and k.endswith(SPEED_KEYS)), "nlp_speed") \
-            if rows else "nlp_speed"  # fmt: skip
+        key = (
+            next((k for k in rows[0] if k.startswith("nlp_") and k.endswith(SPEED_KEYS)), "nlp_speed")
+            if rows
+            else "nlp_speed"
+        )
         cols = [
             "fl",
             "region_consistent",
@@ -352,29 +430,49 @@ def format_pipeline_report(summary: dict[str, Any], *, top: int = 10) -> str:
             "nlp_sigma_along_arc7_km",
         ]
         shown = [{("nlp_speed" if k == key else k): v for k, v in r.items()} for r in rows]
-        lines += ["", f"flight levels of {b} (region: grid points with epsilon <= {summary['threshold_km']:g} km; "
-                  "nlp: the optimum at that FL):", tables.to_text([("nlp_speed" if x == key else x) for x in cols],
-                                                                    shown)]  # fmt: skip
+        lines += [
+            "",
+            f"flight levels of {b} (region: grid points with epsilon <= {summary['threshold_km']:g} km; "
+            "nlp: the optimum at that FL):",
+            tables.to_text([("nlp_speed" if x == key else x) for x in cols], shown),
+        ]
     for r in summary.get("region") or []:
-        lines += ["", f"consistent region of {r['box']}: {r['consistent']} grid points (epsilon <= "
-                  f"{summary['threshold_km']:g} km), {r['fuel_confirmed']} fuel-confirmed; {r['evaluated']} of "
-                  f"{r['grid_points']} grid points evaluated (screen {r['screen_points']}, waves "
-                  f"{', '.join(str(w) for w in r['waves']) or 'none'}), {r['verified']} verified"]  # fmt: skip
+        lines += [
+            "",
+            f"consistent region of {r['box']}: {r['consistent']} grid points (epsilon <= "
+            f"{summary['threshold_km']:g} km), {r['fuel_confirmed']} fuel-confirmed; {r['evaluated']} of "
+            f"{r['grid_points']} grid points evaluated (screen {r['screen_points']}, waves "
+            f"{', '.join(str(w) for w in r['waves']) or 'none'}), {r['verified']} verified",
+        ]
     d = summary.get("arc7_density")
     if d:
         iv = lambda k: f"[{d[k][0]:.2f}, {d[k][1]:.2f}]"  # noqa: E731
-        lines.append(f"7th arc: median latitude {d['median_lat_deg']:.2f} deg, 50 % {iv('interval_50_deg')}, "
-                     f"90 % {iv('interval_90_deg')}, 95 % {iv('interval_95_deg')}"
-                     f"{'' if d['converged'] else ' (not converged)'}")  # fmt: skip
+        lines.append(
+            f"7th arc: median latitude {d['median_lat_deg']:.2f} deg, 50 % {iv('interval_50_deg')}, "
+            f"90 % {iv('interval_90_deg')}, 95 % {iv('interval_95_deg')}"
+            f"{'' if d['converged'] else ' (not converged)'}"
+        )
         fc = d.get("fuel_confirmed")
         if fc:
-            lines.append(f"  fuel-confirmed ({100 * fc['probability_mass']:.1f} % of the probability): median "
-                         f"{fc['median_lat_deg']:.2f} deg, 90 % [{fc['interval_90_deg'][0]:.2f}, "
-                         f"{fc['interval_90_deg'][1]:.2f}]")  # fmt: skip
+            lines.append(
+                f"  fuel-confirmed ({100 * fc['probability_mass']:.1f} % of the probability): median "
+                f"{fc['median_lat_deg']:.2f} deg, 90 % [{fc['interval_90_deg'][0]:.2f}, "
+                f"{fc['interval_90_deg'][1]:.2f}]"
+            )
     sols = sorted((s for s in summary.get("solutions") or [] if s.get("success", True)), key=lambda s: s["epsilon_km"])
     if sols:
-        cols = ["epsilon_km", "ttt_min", "tk_deg", tables.speed_key(sols), "fl", "end_lat_deg", "end_lon_deg",
-                "fuel_error_pct", "epsilon_no_wind_km", "bto_rms_us"]  # fmt: skip
+        cols = [
+            "epsilon_km",
+            "ttt_min",
+            "tk_deg",
+            tables.speed_key(sols),
+            "fl",
+            "end_lat_deg",
+            "end_lon_deg",
+            "fuel_error_pct",
+            "epsilon_no_wind_km",
+            "bto_rms_us",
+        ]
         rows = [tables.solution_row(s, cols) for s in sols[:top]]
         lines += ["", f"NLP optima (top {len(rows)} by epsilon):", tables.to_text(cols, rows)]
     warned = tables.warning_lines(summary.get("solutions") or [])

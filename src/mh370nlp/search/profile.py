@@ -37,10 +37,17 @@ _ARRAYS = ("params", "nodes_x", "tail_x", "descent_x")  # the NlpResult fields t
 
 
 def _nlp_result_dict(res) -> dict:
-    return {"success": bool(res.success), "status": res.status, "iterations": int(res.iterations),
-            "wall_time_s": float(res.wall_time_s), "objective": float(res.objective), "t_ex_s": float(res.t_ex_s),
-            **{k: np.asarray(getattr(res, k), dtype=float).tolist() for k in _ARRAYS},
-            "start": {k: float(v) for k, v in res.start.items()}, "bfo_bias_hz": float(res.bfo_bias_hz)}  # fmt: skip
+    return {
+        "success": bool(res.success),
+        "status": res.status,
+        "iterations": int(res.iterations),
+        "wall_time_s": float(res.wall_time_s),
+        "objective": float(res.objective),
+        "t_ex_s": float(res.t_ex_s),
+        **{k: np.asarray(getattr(res, k), dtype=float).tolist() for k in _ARRAYS},
+        "start": {k: float(v) for k, v in res.start.items()},
+        "bfo_bias_hz": float(res.bfo_bias_hz),
+    }
 
 
 def solve_task(task: dict) -> dict:
@@ -70,9 +77,16 @@ def solve_task(task: dict) -> dict:
             optimum = {problem.param_key(k): v for k, v in named.items()}
             optimum.update(tk_deg=named["tk_deg"] % 360.0, tk_unwrapped_deg=named["tk_deg"])
             status = OK if res.success else (INFEASIBLE if res.status in IPOPT_INFEASIBLE else SOLVER_FAILED)
-            rec.update(status=status, success=bool(res.success), optimum=optimum, objective=float(res.objective),
-                       ipopt_status=res.status, iterations=int(res.iterations), solve_time_s=float(res.wall_time_s),
-                       error=None if res.success else f"IPOPT {res.status}")  # fmt: skip
+            rec.update(
+                status=status,
+                success=bool(res.success),
+                optimum=optimum,
+                objective=float(res.objective),
+                ipopt_status=res.status,
+                iterations=int(res.iterations),
+                solve_time_s=float(res.wall_time_s),
+                error=None if res.success else f"IPOPT {res.status}",
+            )
             payload = {"nlp": _nlp_result_dict(res)}
     except StopRun:
         raise

@@ -36,8 +36,18 @@ from .worker import evaluator_for, problem_for, solver_for, worker_name
 
 SCREEN_SUBSTEPS = 5  # RK4 steps per shooting interval of the screen's time grid
 TAS_MAX_M_S = 320.0  # above any subsonic cruise: the slowest turn rate the turn's duration is bounded by
-FIELDS = ("epsilon_km", "chi2", "d_km", "lat_deg", "lon_deg", "lat7_deg", "lon7_deg", "fuel_t7_kg", "fuel_error_s",
-          "left_grid")  # fmt: skip
+FIELDS = (
+    "epsilon_km",
+    "chi2",
+    "d_km",
+    "lat_deg",
+    "lon_deg",
+    "lat7_deg",
+    "lon7_deg",
+    "fuel_t7_kg",
+    "fuel_error_s",
+    "left_grid",
+)
 
 
 def turn_allowance_s(problem: Problem, tk_deg: np.ndarray) -> float:
@@ -102,8 +112,13 @@ def evaluate_task(task: dict) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         out = ev.evaluate(*(np.asarray(pts[k], dtype=float) for k in PARAMS))
-    record = {"status": OK, "success": True, "n_points": len(pts["fl"]), "wall_time_s": time.perf_counter() - t0,
-              "worker": worker_name()}  # fmt: skip
+    record = {
+        "status": OK,
+        "success": True,
+        "n_points": len(pts["fl"]),
+        "wall_time_s": time.perf_counter() - t0,
+        "worker": worker_name(),
+    }
     return {"record": record, "payload": {"flat": task.get("flat"), "values": _pack(out)}}
 
 
@@ -120,8 +135,21 @@ def exact_task(task: dict) -> dict:
     nlp = solver.nlp
     like = Likelihood(solver.setup)
     clamp = solver.weather.with_policy("clamp")
-    rows: dict[str, list] = {k: [] for k in ("epsilon_km", "chi2", "d_km", "lat7_deg", "lon7_deg", "end_lat_deg",
-                                             "end_lon_deg", "fuel_t7_kg", "fuel_error_s", "left_grid")}  # fmt: skip
+    rows: dict[str, list] = {
+        k: []
+        for k in (
+            "epsilon_km",
+            "chi2",
+            "d_km",
+            "lat7_deg",
+            "lon7_deg",
+            "end_lat_deg",
+            "end_lon_deg",
+            "fuel_t7_kg",
+            "fuel_error_s",
+            "left_grid",
+        )
+    }
     t7 = nlp.time_grid.t7_s
     for i in range(len(pts["fl"])):
         p = np.array([float(pts[k][i]) for k in nlp.model.param_names])
@@ -147,8 +175,13 @@ def exact_task(task: dict) -> dict:
         rows["fuel_error_s"].append(float(x7[3]) / burn if burn > 0 else None)
         t = traj.powered_t_s
         rows["left_grid"].append(bool(np.any(solver.weather.outside(t, _p_hpa(p[3]), X[0], X[1]))))
-    record = {"status": OK, "success": True, "n_points": len(pts["fl"]), "wall_time_s": time.perf_counter() - t0,
-              "worker": worker_name()}  # fmt: skip
+    record = {
+        "status": OK,
+        "success": True,
+        "n_points": len(pts["fl"]),
+        "wall_time_s": time.perf_counter() - t0,
+        "worker": worker_name(),
+    }
     return {"record": record, "payload": {"flat": task.get("flat"), "values": json_safe(rows)}}
 
 

@@ -42,8 +42,10 @@ def check_grid_hypothesis(problem: Problem, what: str) -> None:
     if not extra and problem.exhaustion == "t7":
         return
     why = f"the parameters {', '.join(extra)}" if extra else f"fuel exhaustion {problem.exhaustion!r}"
-    raise Mh370Error(f"{problem.path}: {what} flies TTT, TK, the speed and FL to fuel exhaustion at t7, not {why}: "
-                     "use --method nlp (the multistart NLP from [sweep.starts]) or mh370nlp compare")  # fmt: skip
+    raise Mh370Error(
+        f"{problem.path}: {what} flies TTT, TK, the speed and FL to fuel exhaustion at t7, not {why}: "
+        "use --method nlp (the multistart NLP from [sweep.starts]) or mh370nlp compare"
+    )
 
 
 def sweep_problem(problem: Problem) -> Problem:

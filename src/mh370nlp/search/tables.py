@@ -111,8 +111,10 @@ def warning_lines(solutions: Sequence[dict[str, Any]]) -> list[str]:
             out.append(f"solution {rank} (epsilon {format_cell('epsilon_km', eps)} km, FL {fl:g}): {text}")
     if below:
         rule = below[0].split(" from ")[0]
-        out.append(f"{len(below)} of {len(ranked)} solutions: {rule} before the sea: winds and temperature held "
-                   "at that level (see each solution's warnings)")  # fmt: skip
+        out.append(
+            f"{len(below)} of {len(ranked)} solutions: {rule} before the sea: winds and temperature held "
+            "at that level (see each solution's warnings)"
+        )
     return out
 
 

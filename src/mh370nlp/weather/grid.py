@@ -126,8 +126,21 @@ class WeatherGrid:
         path = Path(path)
         return cls(path=path, sha256=sha256, method=method, out_of_domain=out_of_domain, **normalise(ds, path))
 
-    _FIELDS = ("path", "sha256", "times_s", "pressures_hpa", "lats_deg", "lons_deg", "u_ms", "v_ms", "t_k",
-               "method", "out_of_domain", "notes", "winds_off")  # fmt: skip
+    _FIELDS = (
+        "path",
+        "sha256",
+        "times_s",
+        "pressures_hpa",
+        "lats_deg",
+        "lons_deg",
+        "u_ms",
+        "v_ms",
+        "t_k",
+        "method",
+        "out_of_domain",
+        "notes",
+        "winds_off",
+    )
 
     def save_arrays(self, path: str | Path) -> None:
         """Write the grid's fields (its normalised arrays, not its interpolants) to an ``.npz`` file, for
@@ -139,9 +152,15 @@ class WeatherGrid:
         """The grid :meth:`save_arrays` wrote."""
         with np.load(path, allow_pickle=False) as f:
             v = {k: f[k] for k in cls._FIELDS}
-        return cls(path=Path(str(v["path"])), sha256=str(v["sha256"]), method=str(v["method"]),
-                   out_of_domain=str(v["out_of_domain"]), notes=tuple(str(n) for n in v["notes"]),
-                   winds_off=bool(v["winds_off"]), **{k: v[k] for k in cls._FIELDS[2:9]})  # fmt: skip
+        return cls(
+            path=Path(str(v["path"])),
+            sha256=str(v["sha256"]),
+            method=str(v["method"]),
+            out_of_domain=str(v["out_of_domain"]),
+            notes=tuple(str(n) for n in v["notes"]),
+            winds_off=bool(v["winds_off"]),
+            **{k: v[k] for k in cls._FIELDS[2:9]},
+        )
 
     # --- description
 
