@@ -185,6 +185,17 @@ class FlightModel:
             return x[4]
         return P["tk_deg"]
 
+    def turn_rate_deg_s(self, tas):
+        """omega (deg/s): the rate of a coordinated turn at the bank angle and true airspeed ``tas`` (m/s)."""
+        return G0_M_S2 * float(ops.tan(self.bank_deg * DEG)) / tas / DEG
+
+    def roll_out_rate_s(self, tas):
+        """omega / delta (1/s): the rate at which the roll-out's tanh pulls the steered angle onto its target,
+        the largest slope of the angle's rate.  The fastest mode of the rates (a time constant of seconds, where
+        the path bends over hours): an explicit integrator is stable only at steps h with h times this inside its
+        stability interval (RK4: 2.785), whether its error control sees the mode or not."""
+        return self.turn_rate_deg_s(tas) / self.turn_delta_deg
+
     def turn_switch(self, t_s, ttt_min):
         """s(t) in [0, 1]: the turn's logistic switch at t_radar + 60 TTT."""
         return ops.sigmoid((t_s - self.t_radar_s - 60.0 * ttt_min) / self.turn_tau_s)
@@ -210,8 +221,7 @@ class FlightModel:
         dlat, dlon = rhumb_rates(lat, h, ve, vn)
         s = self.turn_switch(t_s, P["ttt_min"])
         r = ops.tanh((angle - self.target_deg(x, P)) / self.turn_delta_deg)
-        omega_deg_s = G0_M_S2 * float(ops.tan(self.bank_deg * DEG)) / tas / DEG
-        dangle = -omega_deg_s * s * r
+        dangle = -self.turn_rate_deg_s(tas) * s * r
         out = [dlat, dlon, dangle]
         load = 1.0 + (1.0 / float(ops.cos(self.bank_deg * DEG)) - 1.0) * s * r * r
         mass = self.aircraft.mass_kg(fuel_t)

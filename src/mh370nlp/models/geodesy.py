@@ -120,7 +120,9 @@ def rhumb_rates(lat_deg, h_m, ve_m_s, vn_m_s):
 def great_circle_track_rate(lat_deg, h_m, gs_m_s, track_deg):
     """Rate of change of true track (deg/s) that keeps a path on a geodesic (great circle, LNAV to a waypoint).
 
-    On the ellipsoid, to the first order in the flattening: dtrack/dt = GS sin(track) tan(lat) / (N + h).
+    dtrack/dt = GS sin(track) tan(lat) / (N + h), exact: the surface at height h over the ellipsoid is one of
+    revolution, where Clairaut's relation (N + h) cos(lat) sin(track) = const holds along a geodesic, and
+    d((N + h) cos(lat))/d(lat) = -(M + h) sin(lat).
     """
     return gs_m_s * ops.sin(track_deg * DEG) * ops.tan(lat_deg * DEG) / (prime_vertical_radius_m(lat_deg) + h_m) / DEG
 
