@@ -355,6 +355,19 @@ GC_DISTANCE_M = 5.0e6
 GC_TAS_KT = 480.0
 
 
+def dop853_stability_limit() -> float:
+    """beta of scipy's DOP853, its stability interval [-beta, 0] on the real axis: one step of size h on y' = -y
+    multiplies y by R(-h), and |R(-h)| <= 1 for h <= beta.  Found from the integrator itself (so loose a tolerance
+    that it takes the one step it is given), not quoted."""
+
+    def growth(h):
+        one = solve_ivp(lambda t, y: -y, (0.0, h), [1.0], method="DOP853", first_step=h, max_step=h, rtol=1e3, atol=1e3)
+        assert one.t.size == 2
+        return abs(one.y[0, -1]) - 1.0
+
+    return brentq(growth, 1.0, 10.0, xtol=1e-6)
+
+
 def gc_path(name: str, fl: float, p_extra: list, x0: list, n: int):
     """The model's great-circle flight (``name``'s navigation, TAS 480 kt, no wind) at ``n`` equal steps of time
     over the time to fly GC_DISTANCE_M at the TAS: (times from the start, lat, lon).  The turn switch is on from
@@ -364,6 +377,13 @@ def gc_path(name: str, fl: float, p_extra: list, x0: list, n: int):
     t0 = model.t_radar_s
     dt = np.linspace(0.0, GC_DISTANCE_M / (GC_TAS_KT * KT_M_S), n)
     weather = Calm()
+    # The rates are stiff: the roll-out pulls the steered angle onto the course at model.roll_out_rate_s (a time
+    # constant of seconds) while the geodesic bends over hours.  On a course the angle starts on the course and
+    # gets its rate, so that mode is not excited and DOP853's error control grows the step far outside the
+    # method's stability interval; a rounding difference between the two angles (one ulp: the BLAS kernel that
+    # forms the stages may round two equal components differently) is then amplified to degrees within a step,
+    # and a sample that falls in that step is off.  At half the stability limit any such seed is damped.
+    max_step = 0.5 * dop853_stability_limit() / model.roll_out_rate_s(GC_TAS_KT * KT_M_S)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ref = solve_ivp(
@@ -374,6 +394,7 @@ def gc_path(name: str, fl: float, p_extra: list, x0: list, n: int):
             rtol=1e-12,
             atol=1e-10,
             t_eval=t0 + dt,
+            max_step=max_step,
         )
     assert ref.success
     return dt, ref.y[0], ref.y[1]
@@ -391,8 +412,9 @@ def gc_path(name: str, fl: float, p_extra: list, x0: list, n: int):
 def test_great_circle_on_a_course_is_the_geodesic(lat0, lon0, course):
     """At sea level the ground speed is the TAS: the point after time t is pyproj's geodesic point at distance
     TAS t on the initial course (along and across track), at every tenth of 5000 km.  The issue asks 1 km; the
-    course's rate (Clairaut's, GS sin(course) tan(lat) / N) is exact on the ellipsoid, and the points agree to
-    1e-4 m, so the bound here is 1 m."""
+    course's rate (Clairaut's, GS sin(course) tan(lat) / N) is exact on the ellipsoid, and the reference's
+    tolerance (rtol 1e-12 of a few thousand km, at a step inside DOP853's stability interval: see gc_path) and
+    pyproj's geodesics (nm) are both far below 1 m, so the bound here is 1 m."""
     dt, lat, lon = gc_path("great-circle", 0.0, [], [lat0, lon0, course, 100.0, course], 11)
     lon_r, lat_r, _ = WGS84.fwd(np.full(11, lon0), np.full(11, lat0), np.full(11, course), GC_TAS_KT * KT_M_S * dt)
     err = WGS84.inv(lon, lat, lon_r, lat_r)[2]
