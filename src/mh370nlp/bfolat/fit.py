@@ -62,7 +62,7 @@ def fit_d(times_s, d_hz, *, kind: str = "poly3", sigma_hz=None, t0_s: float | No
     if kind == "spline":
         if len(t) < 4:
             raise BfoLatitudeError(f"the spline D(t) fit needs at least 4 BFOs, got {len(t)}")
-        from scipy.interpolate import UnivariateSpline  # here: scipy.interpolate costs every process 0.3 s
+        from scipy.interpolate import UnivariateSpline  # here: a cost to every process (docs/performance.md)
 
         fn = UnivariateSpline(x, d, w=1.0 / sig, k=3, s=float(len(t)))
     else:

@@ -60,7 +60,7 @@ def integrate_linear(grid: np.ndarray, rhs: Callable, z0: np.ndarray, method: st
 
 def hermite_at(grid: np.ndarray, z: np.ndarray, slope: np.ndarray, times) -> np.ndarray:
     """z at ``times``: the node value where a time is a node, cubic Hermite (with the slopes) in between."""
-    from scipy.interpolate import CubicHermiteSpline  # here: scipy.interpolate costs every process 0.3 s
+    from scipy.interpolate import CubicHermiteSpline  # here: a cost to every process (docs/performance.md)
 
     return CubicHermiteSpline(grid, z, slope, axis=0)(np.asarray(times, float))
 

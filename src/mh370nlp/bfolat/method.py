@@ -113,7 +113,7 @@ def _bto_function(bto_pings: Sequence[Ping]) -> Callable | None:
 
         return constant
     if bto_pings:
-        from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate costs every process 0.3 s
+        from scipy.interpolate import PchipInterpolator  # here: a cost to every process (docs/performance.md)
 
         return PchipInterpolator([p.time_s for p in bto_pings], [p.bto_us for p in bto_pings], extrapolate=True)
     return None
@@ -347,7 +347,7 @@ def _make_run(
     s0,
     warnings_,
 ) -> BfoLatitudeRun:
-    from scipy.interpolate import CubicHermiteSpline  # here: scipy.interpolate costs every process 0.3 s
+    from scipy.interpolate import CubicHermiteSpline  # here: a cost to every process (docs/performance.md)
 
     trunc_spline = CubicHermiteSpline(grid, trunc, np.gradient(trunc, grid))
     ser = _latitude_block(

@@ -9,7 +9,7 @@ NumPy arrays (vectorised, e.g. the grid search) and CasADi SX/MX expressions (th
 Why not ``ca.interpolant``: inside an SX graph an interpolant is a *call node*, and CasADi differentiates a
 call node by calling a derivative function of the callee once per direction (``ca.jacobian`` of 80 lookups
 of 4 symbols adds 4 x 80 calls of an MX ``LinearInterpolantJac`` wrapper; a reverse-mode Jacobian one per
-lookup and *output* direction).  A call costs ~0.15 us of overhead plus its work, an SX instruction ~1-2 ns.
+lookup and *output* direction), and a call costs far more than an SX instruction (docs/performance.md).
 Here the one call left has a *structurally zero* derivative and the lookup's derivative is a handful of SX
 multiply-adds.
 

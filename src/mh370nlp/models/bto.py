@@ -61,7 +61,7 @@ def arc_longitudes(
 ) -> list[float]:
     """Longitudes (deg, in (-180, 180]) where the arc of a BTO crosses the parallel ``lat_deg`` at height
     ``h_m``, sorted west to east.  Empty when the arc does not reach that latitude.  Numeric."""
-    from scipy.optimize import brentq  # here, not at the top: scipy.optimize costs every process 0.45 s to import
+    from scipy.optimize import brentq  # here, not at the top: a cost to every process (docs/performance.md)
 
     eph_ = resolve(eph)
     s = eph_.position(float(t_s))

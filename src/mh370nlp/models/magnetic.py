@@ -86,7 +86,7 @@ class DeclinationTable:
 
 @cache
 def declination_table() -> DeclinationTable:
-    """The route's table (computed once per process: about 8 000 points, well under a second)."""
+    """The route's table (computed once per process, at every ``STEP_DEG`` node of the route's box)."""
     lats = np.arange(LAT_RANGE_DEG[0], LAT_RANGE_DEG[1] + 0.5 * STEP_DEG, STEP_DEG)
     lons = np.arange(LON_RANGE_DEG[0], LON_RANGE_DEG[1] + 0.5 * STEP_DEG, STEP_DEG)
     la, lo = np.meshgrid(lats, lons, indexing="ij")

@@ -211,7 +211,7 @@ class CalibrationResult:
 
 def calibrate(problem: Problem, rows: CalibrationRows, keys: tuple[str, ...], weather=None) -> CalibrationResult:
     """Fit ``keys`` of ``problem``'s aircraft to the rows' fuel errors (least squares in s)."""
-    from scipy.optimize import least_squares  # here, not at the top: scipy.optimize costs every process 0.45 s
+    from scipy.optimize import least_squares  # here, not at the top: a cost to every process (docs/performance.md)
 
     grid = open_problem_weather(problem, weather)
     model = FuelErrorModel(problem, grid, rows, keys)

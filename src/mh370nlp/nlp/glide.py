@@ -62,7 +62,7 @@ def glide_to_sea(
         if g_next[2] > 0.0:
             g, t = g_next, t + interval_s
         else:  # the last, partial interval: where the descent reaches h = 0
-            from scipy.optimize import brentq  # here: scipy.optimize costs every process 0.45 s to import
+            from scipy.optimize import brentq  # here: a cost to every process (docs/performance.md)
 
             dt = brentq(lambda d, g0_=g, t0_=t: advance(g0_, t0_, d)[2], 0.0, interval_s, xtol=1e-3)
             g, t = advance(g, t, dt), t + dt

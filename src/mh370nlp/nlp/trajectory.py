@@ -122,7 +122,7 @@ class Trajectory:
 
     def fuel_exhaustion_s(self) -> float:
         """Time (s after the epoch) at which the modelled fuel reaches zero."""
-        from scipy.optimize import brentq  # here, not at the top: scipy.optimize costs every process 0.45 s
+        from scipy.optimize import brentq  # here, not at the top: a cost to every process (docs/performance.md)
 
         f_ex = float(self.x_ex[3])
         if abs(f_ex) < 1e-9:

@@ -63,7 +63,7 @@ class TranscriptionOptions:
     mu_strategy: str = SolverDefaults.model_fields["mu_strategy"].default
     mu_oracle: str = SolverDefaults.model_fields["mu_oracle"].default
     # The weather is piecewise linear: an optimum on a cell face is a kink, where IPOPT's dual infeasibility
-    # stalls (about 3e-4 at pleter2016's FL 360 optimum, the parameters settled to 1e-7) and tol is never met.
+    # stalls with the parameters settled (docs/performance.md: pleter2016's FL 360 optimum) and tol is never met.
     # Five iterations in a row within acceptable_tol end it "Solved_To_Acceptable_Level" (a success).  The
     # constraints (shooting defects, the hard fuel) must then hold to acceptable_constr_viol_tol, not IPOPT's 1e-2.
     acceptable_tol: float = 1e-3

@@ -189,7 +189,7 @@ class WeatherGrid:
         """The grid as an :class:`xarray.Dataset`: u, v (m s-1), t (K) on (time, pressure [hPa], latitude,
         longitude), with a ``time_s`` coordinate in s after 2014-03-07T00Z."""
         if "dataset" not in self._cache:
-            import xarray as xr  # here: xarray costs a process 0.35 s to import
+            import xarray as xr  # here: every process would pay xarray's import (docs/performance.md)
 
             epoch = np.datetime64("2014-03-07T00:00:00", "ns")
             times = epoch + np.round(self.times_s * 1e9).astype("int64").astype("timedelta64[ns]")

@@ -122,7 +122,7 @@ def _read_dataset(path: Path) -> xr.Dataset:
         raise DataFileError(path, "no NetCDF engine installed: pip install netCDF4 or h5netcdf")
     engine, kwargs = engines[0]
     try:
-        import xarray as xr  # here: xarray (and pandas) cost a process 0.35 s to import; workers get the grid
+        import xarray as xr  # here, where a file is read: workers get the grid (docs/performance.md)
 
         with _READ_LOCK, xr.open_dataset(path, engine=engine, backend_kwargs=kwargs) as ds:
             return ds.load()

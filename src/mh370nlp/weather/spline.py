@@ -19,7 +19,7 @@ def bspline_function(axes: list[np.ndarray], values: np.ndarray) -> ca.Function:
     structure lets us fit axis by axis with 1-D solves (milliseconds) and hand the coefficients to
     ``ca.Function.bspline``.
     """
-    from scipy.interpolate import make_interp_spline  # here: importing scipy.interpolate costs every process 0.4 s
+    from scipy.interpolate import make_interp_spline  # here: a cost to every process (docs/performance.md)
 
     coeffs, knots, degree = values, [], []
     for ax, grid in enumerate(axes):
