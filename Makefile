@@ -2,19 +2,32 @@
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+# What is installed, in steps: a stamp file in the venv for each, remade when its requirement files change.
+RUNTIME := $(VENV)/.runtime-installed
+DEV := $(VENV)/.dev-installed
 
 .PHONY: install solve test lint clean reproduce
 
-$(BIN)/mh370nlp: pyproject.toml requirements-lock.txt
+$(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -r requirements-lock.txt
+
+# The runtime lock and the plot extra: what `make solve` needs (and `mh370nlp plot`), nothing for development.
+$(RUNTIME): $(BIN)/python pyproject.toml requirements.txt requirements-plot.txt
+	@echo "make: installing the pinned runtime and plot packages (requirements.txt, requirements-plot.txt: 34 packages, about 200 MB) into $(VENV); about 1 min from pip's cache, a few minutes when downloaded"
+	$(BIN)/pip install --progress-bar on -r requirements-plot.txt
 	$(BIN)/pip install -q --no-deps -e .
 	@touch $@
 
-install: $(BIN)/mh370nlp
+# The development lock on top: pytest, ruff, hypothesis, Dask and cfgrib/ecCodes for the tests.
+$(DEV): $(RUNTIME) requirements-dev.txt
+	@echo "make: installing the pinned development packages (requirements-dev.txt: pytest, ruff, hypothesis, Dask, cfgrib/ecCodes; 33 packages) into $(VENV)"
+	$(BIN)/pip install --progress-bar on -r requirements-dev.txt
+	@touch $@
 
-solve: install
+install: $(DEV)
+
+solve: $(RUNTIME)
 	$(BIN)/mh370nlp solve problems/pleter2016.toml -o out/solution.json
 
 test: install
