@@ -14,7 +14,7 @@ $(BIN)/python:
 
 # The runtime lock and the plot extra: what `make solve` needs (and `mh370nlp plot`), nothing for development.
 $(RUNTIME): $(BIN)/python pyproject.toml requirements.txt requirements-plot.txt
-	@echo "make: installing the pinned runtime and plot packages (requirements.txt, requirements-plot.txt: 34 packages, about 200 MB) into $(VENV); about 1 min from pip's cache, a few minutes when downloaded"
+	@echo "make: installing the pinned runtime and plot packages (requirements.txt, requirements-plot.txt: 34 packages, about 800 MB, CasADi the largest) into $(VENV); 1-4 min, longer when pip downloads them"
 	$(BIN)/pip install --progress-bar on -r requirements-plot.txt
 	$(BIN)/pip install -q --no-deps -e .
 	@touch $@
