@@ -58,7 +58,10 @@ def test_force_balance():
     # L/D of the polar near its best (20.2)
     drag = qs * (AC.cd0 + AC.k2 * cl_ref**2)
     assert qs * cl_ref / drag == pytest.approx(AC.best_glide_ratio(), rel=0.05)
-    assert AC.best_glide_ratio() == pytest.approx(1.0 / (2.0 * np.sqrt(0.013 * 0.047)))
+    # (L/D)max of the paper's polar (C_D0 0.013, K2 0.047) as the largest C_L / C_D over a fine C_L grid, not the
+    # closed form the model uses
+    cl = np.linspace(0.05, 1.5, 290_001)
+    assert AC.best_glide_ratio() == pytest.approx(np.max(cl / (0.013 + 0.047 * cl**2)), rel=1e-9)
 
 
 def test_bookkeeping_as_the_paper_does_it():

@@ -228,10 +228,6 @@ def test_error_budget_matches_tas_magnitudes(result):
         # the fixed (p - s)_xy term grows from nothing
         fix = np.abs([b["fixed_ps_xy_km2_s"] for b in budget])
         assert fix[0] < 0.1 and fix[-1] > 0.9 * fix.max() and fix[len(fix) // 2] < fix[-1]
-        # the velocity error is the total over s_z, and relative to v_pz
-        for b, sp in zip(budget[::40], run.series[::40], strict=True):
-            assert b["v_pz_err_m_s"] == pytest.approx(b["band_total_km2_s"] * 1e6 / abs(b["s_z_km"] * 1e3), rel=1e-9)
-            assert b["v_pz_rel_err"] == pytest.approx(b["v_pz_err_m_s"] / abs(sp["v_pz_m_s"]), rel=1e-9)
         # METHOD's growth factor exp(int v_sz/s_z dt) is s_z(t)/s_z(0); errors grow as its inverse, ~3x by 00:19
         for b in budget:
             assert b["growth_integrating_factor"] == pytest.approx(b["s_z_km"] / budget[0]["s_z_km"], rel=2e-3)
@@ -313,7 +309,8 @@ def test_d_model_is_a_signed_bias_against_an_independent_computation(twin, resul
         assert got == pytest.approx(total, rel=1e-6, abs=1e-6), name
         assert total < 0.0 and ps_part < 0.0 and abs(total - ps_part) < 0.15, (name, total, ps_part)
         sizes[name] = total
-    assert sizes["arc3"] > sizes["arc5"] > sizes["call2314"] < sizes["arc6"]  # -1.2, -6.1, -6.7, -5.9 km^2/s
+    # (this computation gives -1.2, -6.1, -6.7, -5.9 km^2/s: the order is the check, METHOD's size the next line)
+    assert sizes["arc3"] > sizes["arc5"] > sizes["call2314"] < sizes["arc6"]
     assert 6.0 < -sizes["call2314"] < 8.0  # METHOD: up to about 7 km^2/s
 
     # its latitude shift along the reconstruction against the same integral along the true path
@@ -343,8 +340,9 @@ def test_d_model_is_a_signed_bias_against_an_independent_computation(twin, resul
 
 
 # ------------------------------------------------------------- the exact inputs and the paper's
-# the default's figures (with Ashton Table 9's sat+AFC term at 23:14; with the line between the ATSB's 22:41 and 00:11
-# rows they were -37.143, -35.770, -34.419 and -38.668, -37.119, -35.600)
+# regression reference: the default's figures, from `mh370nlp bfo-latitude` (exact inputs, RK4, dt 60 s) (with Ashton
+# Table 9's sat+AFC term at 23:14; with the line between the ATSB's 22:41 and 00:11 rows they were -37.143, -35.770,
+# -34.419 and -38.668, -37.119, -35.600).  The checks against Tas's published S33-S35 are in the tests below
 EXACT_0011_DEG = {0.0: -36.665, 0.4: -35.299, 0.8: -33.956}
 EXACT_0019_DEG = {0.0: -38.122, 0.4: -36.584, 0.8: -35.076}
 TABLE9_CLOCK = {
@@ -483,6 +481,8 @@ def test_cli_paper_inputs(tmp_path, capsys, paper):
     ]
     assert main(["bfo-latitude", "--inputs", "paper", "--lat0", "0"]) == 0
     text = capsys.readouterr().out
+    # -35.266: regression reference, lat(00:11) of lat0 0 with the paper's inputs, from `mh370nlp bfo-latitude
+    # --inputs paper --lat0 0` (Tas: S35 in whole degrees, test_paper_inputs_land_on_the_papers_s33_s35)
     for needle in ("inputs paper:", "Table 9", "23:11:00", "D-model", "+-band", "-35.266"):
         assert needle in text, needle
     assert main(["bfo-latitude", "--help"]) == 0

@@ -219,7 +219,8 @@ def test_rank_modes_orders_by_bic_and_keeps_the_failed():
     out = compare.rank_modes(e)
     assert [m["name"] for m in out] == ["d", "b", "c", "a"]
     assert [m.get("rank") for m in out] == [1, 2, None, None] and out[1]["delta_bic"] == 17.5
-    assert compare.bic(10.0, 4, 13) == pytest.approx(10.0 + 4 * 2.5649493574615367)
+    # Schwarz (1978): BIC = chi2 + k ln n (chi2 = -2 ln L up to a constant), k = 4 parameters, n = 13 observations
+    assert compare.bic(10.0, 4, 13) == pytest.approx(10.0 + 4 * math.log(13))
 
 
 @pytest.mark.parametrize("case", ["same-name", "missing", "bad-name", "output-is-a-file", "none"])

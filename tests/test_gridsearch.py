@@ -27,8 +27,10 @@ from mh370nlp.search.grid import (
     grid_search,
 )
 
-# (TTT min, TK deg, Mach, FL): the southern optimum; three turning mid-way between two shooting nodes
-# (198 s apart); one that runs south of 40 S, out of the weather grid, before t7 (clamped winds)
+# (TTT min, TK deg, Mach, FL): the southern optimum (regression reference: pleter2016's fit with the fuel off, from
+# `mh370nlp solve problems/pleter2016.toml --fuel off --start ttt=13,tk=187,fl=390,mach=0.835`, rounded: 13.36,
+# 187.31, 0.8345, epsilon 18.04 km); three turning mid-way between two shooting nodes (198 s apart); one that runs
+# south of 40 S, out of the weather grid, before t7
 POINTS = [
     (13.4, 187.3, 0.835, 390.0),
     (11.5, 188.5, 0.84, 390.0),
@@ -127,8 +129,11 @@ def test_grid_epsilon_equals_nlp_simulation(problem, grid, evaluator):
         np.testing.assert_allclose(res.lat_deg[i], X[0, k], atol=1e-9)
         np.testing.assert_allclose(res.lon_deg[i], X[1, k], atol=1e-9)
         assert abs(res.fuel_t7_kg[i] - 1000.0 * X[3, -1]) < 1e-6
-    assert res.epsilon_km[0] == pytest.approx(18.2, abs=0.5)  # the southern optimum, fuel off
-    # clamped somewhere exactly when the path leaves the grid's 40 S edge (the only edge this box reaches)
+    # regression reference: epsilon at the southern optimum, fuel off, from this evaluation (the paper's consistent
+    # FL 390 solutions have 16-25 km)
+    assert res.epsilon_km[0] == pytest.approx(18.2, abs=0.5)
+    # clamped somewhere exactly when the path leaves the grid's 40 S edge (the only edge this box reaches); which
+    # points leave it is a regression reference from this evaluation, the two lines after it the check
     assert res.left_grid.tolist() == [False, False, True, True, False]
     assert np.all(res.lat_deg[res.left_grid, -1] < grid.lats_deg[0])
     assert np.all(res.lat_deg[~res.left_grid] > grid.lats_deg[0])
@@ -185,6 +190,7 @@ def test_small_box_families_near_the_southern_optimum(small):
     assert best["best_epsilon_km"] == min(f["best_epsilon_km"] for f in fams) < 25.0
     assert sum(f["size"] for f in fams) == int(np.count_nonzero(res.consistent(25.0)))
     p = best["best"]
+    # regression reference (loose): near the southern optimum of POINTS[0]
     assert abs(p["ttt_min"] - 13.4) <= 1.0 and abs(p["tk_deg"] - 187.3) <= 1.5
     assert abs(p["speed"] - 0.835) <= 0.015 and abs(p["fl"] - 390.0) <= 10.0
     assert res.epsilon_km[best["best_index"]] == best["best_epsilon_km"]

@@ -70,14 +70,20 @@ def test_a_shooting_matches_solve_ivp(solved, grid):
 
 def test_b_arc_distance_matches_foundation(solved):
     solver, sol = solved
+    recomputed_km = {}
     for h in sol.handshakes:
         if h.arc_distance_km is None:
             continue
         hs = solver.table.by_name(h.name)
         d = bto.arc_distance_m(hs.time_s, hs.bto_us, h.lat_deg, h.lon_deg, h.alt_ft * 0.3048)
         assert abs(float(d) / 1000.0 - h.arc_distance_km) * 1000.0 < 10.0
-    eps = np.sqrt(sum(h.arc_distance_km**2 for h in sol.fitted))
-    assert eps == pytest.approx(sol.epsilon_km, rel=1e-12)
+        recomputed_km[h.name] = float(d) / 1000.0
+    # epsilon is over the paper's six arcs (2-7): from the distances recomputed at the reported positions, each within
+    # 10 m, so within sqrt(6) x 10 m of the reported epsilon
+    fitted = [f"arc{i}" for i in range(2, 8)]
+    assert [h.name for h in sol.fitted] == fitted
+    eps = np.sqrt(sum(recomputed_km[n] ** 2 for n in fitted))
+    assert eps == pytest.approx(sol.epsilon_km, abs=0.025)
 
 
 def test_c_gradients_match_finite_differences(solved):

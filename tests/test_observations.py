@@ -128,6 +128,7 @@ def test_voice_call_means_match_the_c_channel_bursts(table: HandshakeTable, su_l
         assert h.bto_raw_us is None and h.bto_us is None and h.sigma_bto_us is None
         counted += len(bfos)
     assert counted == len(c_rx)  # the two calls are all the C-channel RX bursts of the log
+    # the means from the log: 87.8 and 217.3 Hz, which round to [A15] Table 6's 88 and 217 Hz (notes 2-3)
     assert round(np.mean([int(r["bfo_hz"]) for r in c_rx if r["time_utc"] < "19"]), 2) == 87.82
     assert round(np.mean([int(r["bfo_hz"]) for r in c_rx if r["time_utc"] > "19"]), 2) == 217.28
 

@@ -54,15 +54,21 @@ def test_evaluate_needs_all_four_parameters(tmp_path, capsys):
 # --------------------------------------------------------------------------------------- fuel error
 def test_fuel_error_sign_and_base():
     """The fuel error is exhaustion minus t7 (negative: dry before t7), in % of t_A (17:07:49) -> t7."""
+    from mh370nlp.core.timebase import parse_utc
+    from mh370nlp.inputs.handshakes import load_handshakes
+
+    # t_A: the last ACARS report, 17:07:49 (METHOD.md section 7); t7: the 7th arc's burst in the log
+    base_s = load_handshakes().by_name("arc7").time_s - parse_utc("17:07:49")
+    assert base_s == pytest.approx(25_900.4, abs=0.1)
     problem = load_problem(PLETER)
     for ttt, tk, mach, fl in ((13.0, 187.0, 0.84, 340.0), (15.0, 186.0, 0.88, 430.0)):
         sol = Solver(problem, fl_fixed=fl).evaluate([ttt, tk, mach, fl])
         assert sol.success
         f = sol.fuel
-        assert f["fuel_error_base_s"] == pytest.approx(25_900.4, abs=0.1)
-        assert f["fuel_error_pct"] == pytest.approx(100.0 * f["fuel_error_s"] / f["fuel_error_base_s"], rel=1e-12)
+        assert f["fuel_error_base_s"] == pytest.approx(base_s, abs=1e-6)
+        assert f["fuel_error_pct"] == pytest.approx(100.0 * f["fuel_error_s"] / base_s, rel=1e-9)
         assert np.sign(f["fuel_error_s"]) == np.sign(f["fuel_at_t7_kg"])  # fuel left at t7 <=> exhaustion after
-        assert f["fuel_confirmed"] == (abs(f["fuel_error_pct"]) <= 1.0)
+        assert f["fuel_confirmed"] == (abs(f["fuel_error_pct"]) <= 1.0)  # the paper's +-1 %
 
 
 # ---------------------------------------------------------------------------------------- the glide
@@ -75,7 +81,10 @@ def test_a_glide_polar_of_its_own():
     base = replace(load_problem(PLETER), glide_descent="best-glide", fuel_constraint="off")
     own = replace(base, glide_polar=(0.013, 0.047))
     assert flight_model(base).glide_aircraft is base.aircraft
-    assert flight_model(own).glide_aircraft.best_glide_ratio() == pytest.approx(1 / (2 * (0.013 * 0.047) ** 0.5))
+    cl = np.linspace(0.05, 1.5, 290_001)  # (L/D)max of that polar by a search over C_L, not the closed form
+    assert flight_model(own).glide_aircraft.best_glide_ratio() == pytest.approx(
+        np.max(cl / (0.013 + 0.047 * cl**2)), rel=1e-9
+    )
     p = [12.0, 188.0, 0.84, 390.0]
     a = Solver(base, fl_fixed=390.0).evaluate(p).end_point
     b = Solver(own, fl_fixed=390.0).evaluate(p).end_point

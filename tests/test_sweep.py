@@ -86,6 +86,8 @@ def test_tiny_sweep_summary_is_valid(tiny_run):
     assert c["consistent"] >= 1 and doc["threshold_km"] == 25.0
     assert sum(cl["count"] for cl in doc["clusters"]) == 4
     best = doc["clusters"][0]
+    # regression reference (loose): the southern optimum near TTT 13.4, TK 187.3, from mh370nlp solve of the same
+    # problem (tests/test_gridsearch.py POINTS[0]); the starts lie around it
     assert 13.0 < best["parameters"]["ttt_min"] < 14.0 and 186.0 < best["parameters"]["tk_deg"] < 189.0
     eps = [s["epsilon_km"] for s in doc["solutions"]]
     assert eps == sorted(eps)
@@ -470,7 +472,8 @@ def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
 
 @pytest.mark.slow
 def test_grid_method_with_the_real_grid_search(tmp_path):
-    pytest.importorskip("mh370nlp.search.grid")
+    import mh370nlp.search.grid  # noqa: F401  the project's own module: a failed import fails the test, never skips it
+
     box = {
         "ttt_min": Axis(13.0, 13.5, 0.5),
         "tk_deg": Axis(187.0, 188.0, 1.0),

@@ -175,6 +175,7 @@ def test_fields_in_the_wrong_units(tmp_path, raw, change, fault):
 
 def test_plausible_limits_hold_the_shipped_grid(grid):
     top = np.hypot(grid.u_ms, grid.v_ms).max()
+    # regression reference: the shipped file's strongest wind, np.hypot(u, v).max() of its arrays
     assert top == pytest.approx(72.0, abs=1.0) and top < MAX_WIND_SPEED_MS
     assert MIN_T_K < grid.t_k.min() < grid.t_k.max() < MAX_T_K
 
