@@ -1,18 +1,23 @@
 """The optimal-search paper against this model: the section "Reproducing the optimal-search paper" of
-docs/reproduction.md (between its markers), from real runs.
+docs/reproduction.md (between its markers), from real runs, and the regression reference of the same rows,
+tests/reference/pleter2016_table7.json (checked by tests/test_pleter2016_reference.py).
 
-    .venv/bin/python scripts/pleter2016.py          # rewrites that section only (about 5 min)
+    .venv/bin/python scripts/pleter2016.py          # rewrites that section and the reference (about 8 min)
 
 It (1) calibrates the aircraft of ``problems/pleter2016.toml`` against the fuel errors of the paper's Table 7
 (its odd rows: the even ones are withheld, to judge the reproduction on rows it was not fitted to), (2) flies every
 odd row's (TTT, TK, M, FL) through the shipped problem's forward model (``Solver.evaluate``, what ``mh370nlp
-evaluate`` runs) and tabulates the paper's numbers beside this model's, and (3) tries the candidate causes of the
-Mach offset one by one (vectorised forward model of all rows), each as numbers.  Nothing here is typed in.
+evaluate`` runs) and tabulates the paper's numbers beside this model's, and writes the same numbers as the
+reference, and (3) tries the candidate causes of the Mach offset one by one (vectorised forward model of all rows),
+each as numbers.  Nothing here is typed in.
 """
 
 from __future__ import annotations
 
 import csv
+import json
+import os
+import platform
 import statistics
 import sys
 import warnings
@@ -25,6 +30,8 @@ from docsections import write_section  # scripts/docsections.py
 ROOT = Path(__file__).resolve().parents[1]
 TABLE7 = ROOT / "data" / "raw" / "pleter-2016-jnav" / "table7_odd_solutions.csv"
 DOC = ROOT / "docs" / "reproduction.md"
+REFERENCE = ROOT / "tests" / "reference" / "pleter2016_table7.json"
+REGENERATE = ".venv/bin/python scripts/pleter2016.py"
 ARCS = range(2, 8)
 
 
@@ -81,17 +88,24 @@ def calibration_section(problem) -> list[str]:
 
 
 # ------------------------------------------------------------------------------------- per row
-def rows_section(problem) -> list[str]:
+def row_solutions(problem) -> list[tuple[dict[str, str], object]]:
+    """Each odd row with the Solution of its (TTT, TK, M, FL) flown by ``Solver.evaluate`` with the fuel
+    constraint off.  One solver serves every FL: the FL is a parameter of the evaluation, not of the graph (``mh370nlp
+    evaluate`` builds one per FL and gives the same numbers)."""
     from mh370nlp.nlp.solver import Solver
 
-    fuel_off = replace(problem, fuel_constraint="off")
-    solvers: dict[float, Solver] = {}
+    solver = Solver(replace(problem, fuel_constraint="off"))
+    return [
+        (r, solver.evaluate([float(r["ttt_min"]), float(r["tk_deg"]), float(r["mach"]), float(r["fl"])]))
+        for r in rows()
+    ]
+
+
+def rows_section(results) -> list[str]:
     body = []
     d7s, deps = [], []
-    for r in rows():
+    for r, sol in results:
         fl = float(r["fl"])
-        solver = solvers.setdefault(fl, Solver(fuel_off, fl_fixed=fl))
-        sol = solver.evaluate([float(r["ttt_min"]), float(r["tk_deg"]), float(r["mach"]), fl])
         hs = {h.name: h for h in sol.handshakes}
         offs, gs = [], []
         for a in ARCS:
@@ -286,26 +300,116 @@ def conventions_section(problem) -> list[str]:
     return out
 
 
-def section() -> str:
-    from mh370nlp.inputs.problem import load_problem
+# ------------------------------------------------------------------------------------- the reference
+def _input(path) -> dict[str, str]:
+    from mh370nlp.core.digest import sha256_file
 
-    problem = load_problem(ROOT / "problems" / "pleter2016.toml")
+    path = Path(path).resolve()
+    return {"path": path.relative_to(ROOT).as_posix(), "sha256": sha256_file(path)}
+
+
+def reference(problem, results) -> dict:
+    """The regression reference: per odd row, what this tool computes (epsilon, the arc-7 point, E, the fuel
+    error) beside the paper's numbers, with the software, the inputs' digests and the command that rewrites it."""
+    from importlib.metadata import version
+
+    from mh370nlp.core.version import __version__
+    from mh370nlp.inputs.handshakes import default_handshakes_path
+
+    out_rows = []
+    for r, sol in results:
+        h7 = next(h for h in sol.handshakes if h.name == "arc7")
+        out_rows.append(
+            {
+                "solution": r["solution"],
+                "parameters": {k: float(r[k]) for k in ("ttt_min", "tk_deg", "mach", "fl")},
+                "model": {
+                    "epsilon_km": sol.epsilon_km,
+                    "arc7_lat_deg": h7.lat_deg,
+                    "arc7_lon_deg": h7.lon_deg,
+                    "end_lat_deg": sol.end_point["lat_deg"],
+                    "end_lon_deg": sol.end_point["lon_deg"],
+                    "fuel_error_s": sol.fuel["fuel_error_s"],
+                    "fuel_confirmed": sol.fuel["fuel_confirmed"],
+                },
+                "paper": {
+                    "epsilon_km": float(r["eps_km"]),
+                    "arc7_lat_deg": float(r["lat7"]),
+                    "arc7_lon_deg": float(r["lon7"]),
+                    "end_lat_deg": float(r["latE"]),
+                    "end_lon_deg": float(r["lonE"]),
+                    "fuel_error_s": float(r["fuel_error_s"]),
+                    "fuel_error_pct": float(r["fuel_error_pct"]),
+                },
+            }
+        )
+    return {
+        "kind": "mh370nlp.regression_reference",
+        "label": (
+            "Regression reference, not a published value: 'model' is what this tool computed at each odd row of "
+            "Pleter et al. (2016) Table 7, 'paper' is the paper's own number from the table."
+        ),
+        "regenerate": REGENERATE,
+        "evaluation": (
+            "Solver.evaluate of problems/pleter2016.toml with fuel_constraint 'off' at each row's (TTT, TK, M, FL) "
+            "(mh370nlp evaluate problems/pleter2016.toml --fuel off); no fit"
+        ),
+        "software": {
+            "mh370nlp": __version__,
+            "casadi": version("casadi"),
+            "numpy": version("numpy"),
+            "python": platform.python_version(),
+        },
+        "inputs": {
+            "problem": _input(problem.path),
+            "handshakes": _input(problem.handshakes_path or default_handshakes_path()),
+            "weather": _input(problem.weather_path),
+            "table7": _input(TABLE7),
+        },
+        "units": {
+            "epsilon_km": "km",
+            "lat_deg": "deg north",
+            "lon_deg": "deg east",
+            "fuel_error_s": "s, predicted exhaustion minus t7 (negative: dry before t7)",
+            "fuel_error_pct": "% of t_A -> t7",
+        },
+        "rows": out_rows,
+    }
+
+
+def write_reference(doc: dict) -> None:
+    """Write the reference atomically (a temporary file beside it, then a rename)."""
+    REFERENCE.parent.mkdir(parents=True, exist_ok=True)
+    tmp = REFERENCE.with_name(f".{REFERENCE.name}.tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    os.replace(tmp, REFERENCE)
+
+
+def section(problem, results) -> str:
     parts = [
         "## Reproducing the optimal-search paper (Pleter et al. 2016, Table 7)\n",
-        "Generated by `scripts/pleter2016.py` (also run by `make reproduce`). The paper's Table 7 is given to "
-        "this project only in part: its 19 odd-numbered rows (`data/raw/pleter-2016-jnav/`). Everything here "
-        "is fitted or tuned to those rows alone; the even rows judge it.\n",
+        "Generated by `scripts/pleter2016.py` (`make reproduce` keeps this section as it is), which also writes "
+        "the same rows' numbers as the regression reference `tests/reference/pleter2016_table7.json`. The "
+        "paper's Table 7 is given to this project only in part: its 19 odd-numbered rows "
+        "(`data/raw/pleter-2016-jnav/`). Everything here is fitted or tuned to those rows alone; the even rows "
+        "judge it.\n",
     ]
     parts += calibration_section(problem)
-    parts += rows_section(problem)
+    parts += rows_section(results)
     parts += conventions_section(problem)
     return "\n".join(parts)
 
 
-def write(text: str) -> None:
-    write_section(DOC, "pleter2016", text)
+def main() -> None:
+    from mh370nlp.inputs.problem import load_problem
+
+    problem = load_problem(ROOT / "problems" / "pleter2016.toml")
+    results = row_solutions(problem)
+    write_reference(reference(problem, results))
+    print(f"wrote {REFERENCE.relative_to(ROOT)}")
+    write_section(DOC, "pleter2016", section(problem, results))
+    print(f"wrote the pleter2016 section of {DOC.relative_to(ROOT)}")
 
 
 if __name__ == "__main__":
-    write(section())
-    print(f"wrote the pleter2016 section of {DOC}")
+    main()
