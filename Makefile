@@ -3,7 +3,7 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: install solve test lint clean reproduce
+.PHONY: install solve test lint clean reproduce schemas
 
 $(BIN)/mh370nlp: pyproject.toml requirements-lock.txt
 	$(PY) -m venv $(VENV)
@@ -25,6 +25,9 @@ lint: install
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
+
+schemas: install  # the output documents' JSON Schemas, generated from their models
+	$(BIN)/python -m mh370nlp.results.reference
 
 reproduce: install
 	$(BIN)/python scripts/reproduce.py

@@ -83,12 +83,11 @@ def write_sweep_folder(folder: Path, sols: list[dict], threshold_km: float = 25.
     import json
 
     from mh370nlp.results.documents import validate
+    from mh370nlp.results.model import SweepSummary
     from mh370nlp.search import tables
-    from mh370nlp.search.summary import SUMMARY_KIND, SUMMARY_SCHEMA_VERSION
 
     summary = {
-        "schema_version": SUMMARY_SCHEMA_VERSION,
-        "kind": SUMMARY_KIND,
+        **SweepSummary.head(),
         "created_utc": "2024-01-01T00:00:00Z",
         "software": {"mh370nlp": "test"},
         "problem": {k: sols[0]["problem"][k] for k in ("name", "path", "sha256")},

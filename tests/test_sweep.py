@@ -15,7 +15,7 @@ import pytest
 
 from mh370nlp.core.errors import Mh370Error
 from mh370nlp.inputs.problem import Axis, load_problem
-from mh370nlp.results.documents import schema, validate
+from mh370nlp.results.documents import InvalidDocument, schema, validate
 from mh370nlp.search import fingerprint, gridmethod, multistart, starts, tables
 from mh370nlp.search.multistart import run_sweep
 from mh370nlp.search.status import STATUSES
@@ -64,7 +64,7 @@ def test_tiny_sweep_summary_is_valid(tiny_run):
 
     jsonschema.Draft202012Validator.check_schema(schema("mh370nlp.sweep"))
 
-    assert doc["kind"] == "mh370nlp.sweep" and doc["method"] == "nlp" and doc["schema_version"] == "1.1"
+    assert doc["kind"] == "mh370nlp.sweep" and doc["method"] == "nlp" and doc["schema_version"] == "1.2"
     c = doc["counts"]
     assert (c["starts"], c["done"], c["failed"], c["outside_weather"]) == (4, 4, 0, 0)
     # every input by path and content (independent hashes of the files)
@@ -114,7 +114,7 @@ def test_tiny_sweep_summary_is_valid(tiny_run):
         }
         assert r["start"]["mach"] == 0.835 and r["iterations"] > 0
     assert len(lines(out / "solutions.jsonl")) == 4
-    with pytest.raises(Exception, match="is not valid|required"):
+    with pytest.raises(InvalidDocument, match=r"not a valid mh370nlp.sweep document at \$: missing key 'counts'"):
         bad = dict(doc)
         bad.pop("counts")
         validate(bad)

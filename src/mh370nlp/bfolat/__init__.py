@@ -36,7 +36,7 @@ from .budget import TAS2015_BUDGET_KM2_S, ErrorBudget, budget_terms_km2_s, error
 from .fit import D_FITS, DFit, fit_d
 from .integrate import METHODS, integrate_linear, latitude_from_z
 from .method import DEFAULT_H_M, DEFAULT_LAT0_DEG, DEFAULT_LON0_DEG, bfo_latitude
-from .result import KIND, SCHEMA_VERSION, BfoLatitudeResult, BfoLatitudeRun, format_table
+from .result import BfoLatitudeResult, BfoLatitudeRun, format_table
 from .terms import (
     ASHTON_TABLE9_TERMS_HZ,
     INPUTS,
@@ -58,11 +58,9 @@ __all__ = [
     "DEFAULT_LON0_DEG",
     "D_FITS",
     "INPUTS",
-    "KIND",
     "METHODS",
     "OS_TAS_ECEF_M",
     "PAPER_TIME_MOVES",
-    "SCHEMA_VERSION",
     "TAS2015_BUDGET_KM2_S",
     "BfoLatitudeError",
     "BfoLatitudeResult",

@@ -13,12 +13,10 @@ from typing import Any
 
 from ..core.timebase import parse_utc
 from ..core.version import __version__
-from ..results.documents import BFOLAT_KIND, document_text, write_document
+from ..results.documents import document_text, write_document
 from ..results.io import json_safe
+from ..results.model import BfoLatitudeDocument
 from .budget import TAS2015_BUDGET_KM2_S
-
-SCHEMA_VERSION = "2.0"  # 2.0: the d_model bias apart from the band (renamed budget keys), the inputs
-KIND = BFOLAT_KIND
 
 
 @dataclass(frozen=True)
@@ -74,8 +72,7 @@ class BfoLatitudeResult:
     def to_dict(self) -> dict[str, Any]:
         return json_safe(
             {
-                "schema_version": SCHEMA_VERSION,
-                "kind": KIND,
+                **BfoLatitudeDocument.head(),
                 "method": self.settings,
                 "d_values": self.d_values,
                 "tas2015_budget_km2_s": dict(TAS2015_BUDGET_KM2_S),
@@ -89,7 +86,7 @@ class BfoLatitudeResult:
         return document_text(self.to_dict(), indent=indent)
 
     def write(self, path: str | Path) -> Path:
-        """Validate against the shipped schema and write atomically."""
+        """Pass the document through its model and write it atomically."""
         return write_document(path, self.to_dict())
 
     def __str__(self) -> str:

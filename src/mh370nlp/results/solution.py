@@ -1,8 +1,10 @@
-"""Results as data: the :class:`Solution` of one fit, its JSON form and its schema.
+"""Results as data: the :class:`Solution` of one fit and its JSON form.
 
-The JSON Schema ships with the package (``mh370nlp/results/schemas/solution.schema.json``); every document carries
-``schema_version``.  Every number has its unit in its name.  Files are written atomically through
-:func:`mh370nlp.results.documents.write_document`, so a crash never leaves half a file.
+:meth:`Solution.to_dict` is the document of kind ``mh370nlp.solution``, described by
+:class:`~mh370nlp.results.model.solution.SolutionDocument` (its version, its schema); :meth:`Solution.write`
+passes it through that model and writes it atomically (:func:`mh370nlp.results.documents.write_document`), so a
+crash never leaves half a file.  Every number has its unit in its name.  A handshake's row is the model's
+:class:`~mh370nlp.results.model.solution.HandshakeFit` itself.
 """
 
 from __future__ import annotations
@@ -12,37 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import SolveError
-from .documents import SOLUTION_KIND, document_text, write_document
+from .documents import document_text, write_document
+from .model.solution import HandshakeFit, SolutionDocument
 
-SCHEMA_VERSION = "1.0"
-
-
-@dataclass(frozen=True)
-class HandshakeFit:
-    """The model at one handshake (used in the fit, or predicted)."""
-
-    name: str
-    time_utc: str
-    arc: int | None
-    used_in_fit: bool
-    lat_deg: float
-    lon_deg: float
-    alt_ft: float
-    gs_kt: float
-    tas_kt: float
-    mach: float
-    heading_deg: float
-    track_deg: float
-    vertical_speed_ft_min: float
-    fuel_kg: float
-    bto_obs_us: float | None
-    bto_pred_us: float
-    bto_residual_us: float | None
-    arc_distance_km: float | None
-    bfo_obs_hz: float | None
-    bfo_pred_hz: float
-    bfo_residual_hz: float | None
-    phase: str  # "cruise" | "glide"
+__all__ = ["HandshakeFit", "Solution", "format_summary"]
 
 
 @dataclass(frozen=True)
@@ -72,7 +47,8 @@ class Solution:
     # ---------------------------------------------------------------------------------- views
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        return {"schema_version": SCHEMA_VERSION, "kind": SOLUTION_KIND, **d}
+        d["handshakes"] = [h.model_dump() for h in self.handshakes]
+        return {**SolutionDocument.head(), **d}
 
     def to_json(self, indent: int | None = 2) -> str:
         if not self.success:
@@ -80,7 +56,7 @@ class Solution:
         return document_text(self.to_dict(), indent=indent)
 
     def write(self, path: str | Path) -> Path:
-        """Validate against the schema and write atomically."""
+        """Pass the document through its model and write it atomically."""
         if not self.success:
             raise SolveError(f"not a solution: IPOPT {self.solver.get('status')}; nothing to write")
         return write_document(path, self.to_dict())

@@ -39,8 +39,9 @@ from ..core.errors import Mh370Error, ProblemFileError
 from ..core.version import __version__
 from ..inputs.problem import Problem, load_problem
 from ..nlp.covariance import BIAS, T_EX
-from ..results.documents import COMPARISON_KIND, write_document
+from ..results.documents import write_document
 from ..results.io import atomic_write_text, check_output_folder, check_output_path
+from ..results.model import ComparisonDocument
 from .driver import now_utc
 from .fingerprint import open_inputs
 from .multistart import SweepInterrupted, run_sweep, solve_start
@@ -48,7 +49,6 @@ from .starts import start_grid, sweep_problem, sweep_settings
 from .summary import SweepResult
 from .tables import to_csv, to_markdown
 
-COMPARISON_SCHEMA_VERSION = "1.0"
 OBJECTIVE = "bto+bfo"
 SWEEP_METHOD = "nlp"
 JSON_FILE, MD_FILE, CSV_FILE, MAP_FILE = "comparison.json", "comparison.md", "comparison.csv", "comparison.png"
@@ -328,8 +328,7 @@ def rank_modes(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 def comparison_document(entries: Sequence[dict[str, Any]], *, weather=None, wall_time_s=None) -> dict[str, Any]:
     """The ``comparison.json`` document of the entries (ranked here)."""
     return {
-        "schema_version": COMPARISON_SCHEMA_VERSION,
-        "kind": COMPARISON_KIND,
+        **ComparisonDocument.head(),
         "created_utc": now_utc(),
         "software": {"mh370nlp": __version__},
         "objective": OBJECTIVE,

@@ -28,7 +28,6 @@ from . import tables
 from .basins import MERGED, OUTSIDE
 from .summary import SUMMARY_FILE, build_summary, weather_info
 
-SCHEMA_VERSION = "1.2"  # 1.2: method pipeline and its sections (stages, basins, region, flight_levels, arc7_density)
 WEATHER_HINT = (
     "a weather grid that covers them (NetCDF or GRIB with u, v, t on isobaric levels, e.g. GDAS1 or GFS 0.5 deg "
     "analyses to 45 N for the northern family) with --weather PATH or weather.path"
@@ -328,7 +327,6 @@ def build_pipeline_summary(flow, *, problem, weather, inputs, setup, interrupted
     )
     region = [region_summary(flow, b) for b in flow.boxes]
     pts = [p for r in region for p in r["points"]]
-    summary["schema_version"] = SCHEMA_VERSION
     summary["counts"].update(
         consistent=len(pts),
         fuel_confirmed=sum(1 for p in pts if p["fuel_confirmed"]),

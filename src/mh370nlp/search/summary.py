@@ -1,6 +1,6 @@
 """The summary of a search folder (``summary.json``), its tables, and :class:`SweepResult`.
 
-``summary.json`` (schema ``mh370nlp/results/schemas/summary.schema.json``, version 1.1, validated on write) holds
+``summary.json`` (model :class:`mh370nlp.results.model.SweepSummary`, validated on write) holds
 the counts, the counts per status, the distinct optima (clusters) and each cluster's best solution in full, the
 inputs by path and sha256, and whether the run was interrupted.  Both the multistart sweep and the grid method
 write it, followed by the tables of :func:`mh370nlp.search.tables.write_tables`.
@@ -15,7 +15,8 @@ from typing import Any
 
 from ..core.version import __version__
 from ..inputs.problem import Problem
-from ..results.documents import SWEEP_KIND, write_document
+from ..results.documents import write_document
+from ..results.model import SweepSummary
 from . import tables
 from .clusters import Cluster, cluster_runs
 from .driver import now_utc
@@ -23,8 +24,6 @@ from .fingerprint import InputFiles
 from .starts import sweep_problem, sweep_settings
 from .status import OUTSIDE_WEATHER, STATUSES
 
-SUMMARY_SCHEMA_VERSION = "1.1"  # 1.1: the inputs object, the outside-weather status and count
-SUMMARY_KIND = SWEEP_KIND
 SUMMARY_FILE = "summary.json"
 
 
@@ -135,8 +134,7 @@ def build_summary(
     }
     spread = tables.endpoint_spread_summary(tables.endpoint_spread(sols, threshold_km))
     return {
-        "schema_version": SUMMARY_SCHEMA_VERSION,
-        "kind": SUMMARY_KIND,
+        **SweepSummary.head(),
         "created_utc": now_utc(),
         "software": {"mh370nlp": __version__},
         "problem": {"name": problem.name, "path": problem.path, "sha256": problem.sha256},
