@@ -169,7 +169,6 @@ def check_geojson(gj, n_points):
     for f in pts:
         lon, lat = f["geometry"]["coordinates"]
         assert shape.contains(sg.Point(lon, lat))
-        assert tables.point_in_ring(lon, lat, ring)
         assert "epsilon_km" in f["properties"]
     props = poly[0]["properties"]
     lats = [f["geometry"]["coordinates"][1] for f in pts]

@@ -10,6 +10,13 @@ use them, so the two write the same files:
 - ``flight_levels.csv`` / ``.md``: per flight level, the count of consistent solutions and their mean epsilon;
 - ``endpoints.geojson``: the end points E of the consistent solutions and a polygon along the 7th arc that
   encloses them all (RFC 7946: lon, lat order, closed counter-clockwise ring).
+
+The polygon (:func:`endpoint_spread`) is the band of half-width ``offset_km`` about the 7th arc: the arc from
+``lat_margin_deg`` south of the southernmost end point (or of its foot on the arc) to as far north of the
+northernmost, every point of it moved ``offset_km`` along the geodesic perpendicular to the arc, to either side;
+``offset_km`` is the largest distance of an end point from the arc plus a margin, so that every end point lies
+inside.  The vertices are geodesic (:mod:`mh370nlp.models.geodesy`); the polygon they bound, its orientation, its
+validity and the containment of the points are shapely's.
 """
 
 from __future__ import annotations
@@ -22,6 +29,11 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.polygon import orient
+from shapely.validation import explain_validity
+
 from ..core.constants import SPEED_KEYS, speed_key_of
 from ..nlp.report import BELOW_GRID
 from ..results.io import atomic_write_text
@@ -29,6 +41,7 @@ from ..results.io import atomic_write_text
 ARC7_BTO_US = 18400.0  # the 7th arc's BTO (00:19:29), as in the handshake table
 DEFAULT_LAT_MARGIN_DEG = 0.5
 DEFAULT_OFFSET_MARGIN_KM = 20.0
+SPREAD_GEOMETRY = ("polygon", "ring", "points")  # the keys of endpoint_spread that are not summary numbers
 
 # column -> decimals in the Markdown tables (CSV keeps full precision)
 _DECIMALS = {
@@ -245,25 +258,6 @@ def _arc_model(solutions: Sequence[dict[str, Any]]) -> tuple[str, float]:
     return prob.get("ephemeris", "table4"), float(prob.get("bto_bias_us", BTO_BIAS_US))
 
 
-def _signed_ring_area(ring: Sequence[Sequence[float]]) -> float:
-    """Shoelace area in (lon, lat) degrees^2: positive for a counter-clockwise ring."""
-    a = 0.0
-    for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:], strict=True):
-        a += x0 * y1 - x1 * y0
-    return 0.5 * a
-
-
-def point_in_ring(lon: float, lat: float, ring: Sequence[Sequence[float]]) -> bool:
-    """Even-odd ray casting in the (lon, lat) plane (the ring is closed: first point == last)."""
-    inside = False
-    for (x0, y0), (x1, y1) in zip(ring[:-1], ring[1:], strict=True):
-        if (y0 > lat) != (y1 > lat):
-            x = x0 + (lat - y0) * (x1 - x0) / (y1 - y0)
-            if lon < x:
-                inside = not inside
-    return inside
-
-
 def endpoint_spread(
     solutions: Iterable[dict[str, Any]],
     threshold_km: float,
@@ -276,10 +270,11 @@ def endpoint_spread(
     """The spread of the consistent end points E along the 7th arc, or ``None`` when there are none.
 
     Returns the latitude and longitude ranges, each point's signed distance from the 7th arc (drawn at
-    ``h_m``), and ``ring``: a closed counter-clockwise (lon, lat) ring that runs along the arc over the
-    latitude range padded by ``lat_margin_deg`` (plus the offset, so that the feet of the points on the arc are
-    covered), offset to both sides by the largest distance of an end point from the arc plus
-    ``offset_margin_km``.  Every end point lies inside it (checked)."""
+    ``h_m``), ``polygon``: the band about the arc (see the module doc; a valid shapely polygon in (lon, lat),
+    counter-clockwise) and ``ring``: its exterior, closed.  The band runs along the arc over the latitude range
+    padded by ``lat_margin_deg`` (plus the offset, so that the feet of the points on the arc are covered),
+    offset to both sides by the largest distance of an end point from the arc plus ``offset_margin_km``.  Every
+    end point lies inside it (shapely's ``contains``: the offset grows until they do)."""
     from ..core.constants import T7_S
     from ..core.timebase import format_utc
     from ..models import bto, geodesy
@@ -319,9 +314,10 @@ def endpoint_spread(
     line = _arc_line(a, b, arc7_bto_us, h_m, bias, eph, lon_ref)
     if len(line) < 2:
         return None
+    lons, lats = [p[1] for p in pts], [p[0] for p in pts]
     for _ in range(6):  # grow the offset until every point is inside (one pass is the rule)
-        ring = _offset_ring(line, 1000.0 * offset_km, geodesy)
-        if all(point_in_ring(lo, la, ring) for la, lo in pts):
+        polygon = _band(line, 1000.0 * offset_km, geodesy)
+        if shapely.contains_xy(polygon, lons, lats).all():
             break
         offset_km *= 1.5
     return {
@@ -344,7 +340,8 @@ def endpoint_spread(
             {"lat_deg": la, "lon_deg": lo, "epsilon_km": s["epsilon_km"], "arc_distance_km": d}
             for (la, lo), s, d in zip(pts, sols, dist_km, strict=True)
         ],
-        "ring": ring,
+        "polygon": polygon,
+        "ring": [list(c) for c in polygon.exterior.coords],
     }
 
 
@@ -366,19 +363,19 @@ def _arc_line(a: float, b: float, bto_us: float, h_m: float, bias: float, eph, l
     return line
 
 
-def _offset_ring(line, offset_m: float, geodesy) -> list[list[float]]:
+def _band(line, offset_m: float, geodesy) -> Polygon:
+    """The polygon between the two offsets of ``line`` ((lat, lon) points), counter-clockwise in (lon, lat)."""
     left, right = [], []
     for k, (lat, lon) in enumerate(line):
         i0, i1 = max(k - 1, 0), min(k + 1, len(line) - 1)
         az, _, _ = geodesy.geodesic_inverse(line[i0][0], line[i0][1], line[i1][0], line[i1][1])
         for side, out in ((-90.0, left), (90.0, right)):
             la, lo, _ = geodesy.geodesic_direct(lat, lon, az + side, offset_m)
-            out.append([float(lo), float(la)])
-    ring = left + right[::-1]
-    ring.append(list(ring[0]))
-    if _signed_ring_area(ring) < 0:
-        ring = ring[::-1]
-    return ring
+            out.append((float(lo), float(la)))
+    polygon = orient(Polygon(left + right[::-1]), sign=1.0)
+    if not polygon.is_valid:  # the offset would have to exceed the arc's radius of curvature
+        raise ValueError(f"the 7th-arc band is not a valid polygon: {explain_validity(polygon)}")
+    return polygon
 
 
 def endpoints_geojson(solutions: Iterable[dict[str, Any]], threshold_km: float, **kw) -> dict[str, Any]:
@@ -389,7 +386,7 @@ def endpoints_geojson(solutions: Iterable[dict[str, Any]], threshold_km: float, 
     spread = endpoint_spread(sols, threshold_km, **kw)
     features: list[dict[str, Any]] = []
     if spread is not None:
-        props = {k: v for k, v in spread.items() if k not in ("ring", "points")}
+        props = {k: v for k, v in spread.items() if k not in SPREAD_GEOMETRY}
         props["kind"] = "endpoint-spread"
         props["threshold_km"] = threshold_km
         features.append(
@@ -495,7 +492,7 @@ def format_report(
 
 
 def endpoint_spread_summary(spread: dict[str, Any] | None) -> dict[str, Any] | None:
-    """The spread without the ring and points (for summary.json)."""
+    """The spread without its geometry (for summary.json)."""
     if spread is None:
         return None
-    return {k: v for k, v in spread.items() if k not in ("ring", "points")}
+    return {k: v for k, v in spread.items() if k not in SPREAD_GEOMETRY}
