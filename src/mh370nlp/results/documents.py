@@ -64,23 +64,27 @@ def _where(loc: tuple) -> str:
 
 
 def fault_text(exc: ValidationError) -> str:
-    """The first fault of a validation, on one line: where (``$.counts.done``) and what."""
+    """The first fault of a validation, on one line: where (``$.counts.done``) and what.  An unknown key comes
+    first, with the key missing beside it (a misspelling is both)."""
     errors = exc.errors(include_url=False)
-    err = errors[0]
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     loc = tuple(err["loc"])
+    told = 1
     if err["type"] == "missing":
         what = f"missing key {loc[-1]!r}"
         loc = loc[:-1]
     elif err["type"] == "extra_forbidden":
-        what = f"unknown key {loc[-1]!r}"
         loc = loc[:-1]
+        missing = [e["loc"][-1] for e in errors if e["type"] == "missing" and tuple(e["loc"][:-1]) == loc]
+        what = f"unknown key {err['loc'][-1]!r}" + (f" (missing: {missing[0]!r})" if missing else "")
+        told += bool(missing)
     else:
         what = " ".join(str(err["msg"]).split())
         if err["type"] not in ("value_error", "assertion_error") and "input" in err:
             got = json.dumps(err["input"]) if not isinstance(err["input"], dict | list) else type(err["input"]).__name__
             what += f" (got {got if len(got) <= 40 else got[:37] + '...'})"
     what = what if len(what) <= 160 else what[:157] + "..."
-    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    more = f" (and {len(errors) - told} more)" if len(errors) > told else ""
     return f"at {_where(loc)}: {what}{more}"
 
 

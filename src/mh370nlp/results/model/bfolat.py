@@ -69,11 +69,11 @@ class DValue(Section):
 class BudgetReference(Section):
     """The magnitudes Tas (2015) states, for comparison (km^2/s)."""
 
-    ignored_max: float
-    p0_max: float
-    fixed_ps_xy_max: float
-    total_start: float
-    total_end: float
+    ignored_max: float = Field(description="km^2/s")
+    p0_max: float = Field(description="km^2/s")
+    fixed_ps_xy_max: float = Field(description="km^2/s")
+    total_start: float = Field(description="km^2/s")
+    total_end: float = Field(description="km^2/s")
 
 
 class HandshakeRow(Section):

@@ -81,7 +81,7 @@ class Mode(Section):
     bto_rms_us: float | None = Field(description="BTO RMS over the fitted arcs")
     bfo_rms_hz: float | None = Field(description="BFO RMS over the fitted BFOs")
     bfo_bias_hz: float | None = Field(description="the estimated BFO bias")
-    fuel_exhaustion_utc: str | None = Field(description="when the engines stop (fitted when free)")
+    fuel_exhaustion_utc: UtcTime | None = Field(description="when the engines stop (fitted when free)")
     arc7_lat_deg: float | None = Field(description="where the best trajectory crosses the 7th arc (00:19:29)")
     arc7_lon_deg: float | None = Field(description="where the best trajectory crosses the 7th arc (00:19:29)")
     arc7_sigma_along_km: float | None = Field(

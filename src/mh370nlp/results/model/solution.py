@@ -196,7 +196,7 @@ class SolverInfo(Section):
     iterations: int
     solve_time_s: float
     build_time_s: float = Field(None, description="building the NLP (CasADi graph and solver)")
-    objective_value: float = None
+    objective_value: float = Field(None, description="the NLP's objective there (its scale: see objective)")
     hessian: str = Field(None, description="gauss-newton, limited-memory or exact")
     shooting_intervals: int = None
     rk4_steps: int = Field(None, description="RK4 steps in all")

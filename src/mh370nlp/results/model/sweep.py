@@ -47,8 +47,8 @@ class Inputs(Section):
 class Bound(Section):
     """A parameter's bounds in the sweep (in its unit)."""
 
-    lower: float
-    upper: float
+    lower: float = Field(description="in the parameter's unit")
+    upper: float = Field(description="in the parameter's unit")
     free: bool = None
 
 
@@ -177,7 +177,9 @@ class SweepSummary(Document):
     )
     boxes: list[str] = None
     threshold_km: NonNegative = Field(description="a solution is consistent when epsilon_km <= threshold_km")
-    cluster_tol: dict[str, float] = Field(None, description="optima this close in every parameter are one")
+    cluster_tol: dict[str, float] = Field(
+        None, description="optima this close in every parameter are one (by parameter key, in its unit)"
+    )
     bounds: dict[str, Bound] = None
     counts: Counts
     status_counts: dict[str, Count] = Field(
