@@ -329,3 +329,17 @@ def test_sweep_summary_takes_both_names_of_the_exhaustive_method(sweep_doc):
     with pytest.raises(InvalidDocument, match=r"at \$\.method: Input should be 'pipeline', 'nlp', 'exhaustive'"):
         validate(dict(sweep_doc, method="lattice"))
     assert SweepSummary.KIND == "mh370nlp.sweep"
+
+
+def test_export_of_a_newer_document_is_one_line_and_exit_2(solution_doc, tmp_path, capsys):
+    from mh370nlp.cli.main import main
+
+    path = tmp_path / "solution.json"
+    path.write_text(json.dumps(dict(solution_doc, schema_version="1.1")))
+    assert main(["export", str(path), "-o", str(tmp_path / "s.geojson")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"mh370nlp: error: {path}: schema_version 1.1 of mh370nlp.solution is newer than this mh370nlp reads (1.0): "
+        "written by a later release; upgrade mh370nlp to read it"
+    ]
+    assert not (tmp_path / "s.geojson").exists()

@@ -2,7 +2,8 @@
 solution (shared by the GeoJSON, KML and CSV writers).
 
 The documents are read by :func:`mh370nlp.results.documents.read_result` (a solution JSON, a sweep folder or its
-``summary.json`` with ``endpoints.geojson`` beside it, a BFO-latitude JSON), checked against their schemas.
+``summary.json`` with ``endpoints.geojson`` beside it, a BFO-latitude JSON), each validated through the model of
+its kind (:mod:`mh370nlp.results.model`; a version this package does not read is a one-line error).
 Coordinates are longitude first, in [-180, 180]; an altitude, where given, is ``alt_ft`` in metres.
 """
 

@@ -100,6 +100,8 @@ class Parameters(Section):
 class HandshakeFit(Section):
     """The model at one handshake (used in the fit, or predicted)."""
 
+    model_config = {"frozen": True}  # a row of a Solution (frozen, as the Solution is)
+
     name: str = Field(description="the handshake's name in the table (arc2, call2314, ...)")
     time_utc: UtcTime
     arc: int | None = Field(description="the BTO arc's number, null for a message without one")
