@@ -8,7 +8,7 @@ writes 1.2; 1.0 and 1.1 documents still read.
 
 from __future__ import annotations
 
-from typing import Literal, get_args
+from typing import Annotated, Literal, get_args
 
 from pydantic import Field, model_validator
 
@@ -177,7 +177,7 @@ class SweepSummary(Document):
     )
     boxes: list[str] = None
     threshold_km: NonNegative = Field(description="a solution is consistent when epsilon_km <= threshold_km")
-    cluster_tol: dict[str, float] = Field(
+    cluster_tol: dict[str, Annotated[float, Field(gt=0)]] = Field(
         None, description="optima this close in every parameter are one (by parameter key, in its unit)"
     )
     bounds: dict[str, Bound] = None
