@@ -6,7 +6,10 @@ as the same float in the other is reported but not a difference, and the keys th
 than the result (times and dates, see VOLATILE) are skipped.  Tables are compared as text.  Exit status 1 when a
 file differs or is missing.
 
-    python scripts/compare_outputs.py out/before out/after
+    python scripts/compare_outputs.py out/before out/after [--alias /old/checkout /new/checkout]
+
+``--alias A B`` reads the text A in a string of BEFORE as B (the two runs' checkouts, where a path points into
+the package, such as the packaged handshake table).
 """
 
 from __future__ import annotations
@@ -21,8 +24,9 @@ SUFFIXES = (".json", ".geojson", ".csv", ".md")
 
 
 class Diff:
-    def __init__(self, ignore: set[str]):
+    def __init__(self, ignore: set[str], aliases: list[tuple[str, str]]):
         self.ignore = ignore
+        self.aliases = aliases
         self.faults: list[str] = []
         self.reordered = 0
         self.int_float = 0
@@ -52,6 +56,11 @@ class Diff:
                 self.faults.append(f"{where}: {a!r} before, {b!r} after")
             elif type(a) is not type(b):
                 self.int_float += 1
+        elif isinstance(a, str) and isinstance(b, str):
+            for old, new in self.aliases:
+                a = a.replace(old, new)
+            if a != b:
+                self.faults.append(f"{where}: {_short(a)} before, {_short(b)} after")
         elif a != b or type(a) is not type(b):
             self.faults.append(f"{where}: {_short(a)} before, {_short(b)} after")
 
@@ -65,11 +74,11 @@ def _short(v) -> str:
     return t if len(t) <= 80 else t[:77] + "..."
 
 
-def compare_file(before: Path, after: Path, ignore: set[str]) -> tuple[list[str], str]:
+def compare_file(before: Path, after: Path, ignore: set[str], aliases=()) -> tuple[list[str], str]:
     if not after.is_file():
         return ["missing after"], ""
     if before.suffix in (".json", ".geojson"):
-        d = Diff(ignore)
+        d = Diff(ignore, list(aliases))
         d.walk(json.loads(before.read_text()), json.loads(after.read_text()), "$")
         notes = []
         if d.reordered:
@@ -86,13 +95,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("after", type=Path)
     ap.add_argument("--ignore", nargs="*", default=[], help="more keys to skip (besides the times)")
     ap.add_argument("--show", type=int, default=10, help="differences shown per file")
+    ap.add_argument("--alias", nargs=2, action="append", default=[], metavar=("BEFORE", "AFTER"))
     args = ap.parse_args(argv)
     ignore = VOLATILE | set(args.ignore)
     files = sorted(p for p in args.before.rglob("*") if p.suffix in SUFFIXES and p.is_file())
     bad = 0
     for f in files:
         rel = f.relative_to(args.before)
-        faults, notes = compare_file(f, args.after / rel, ignore)
+        faults, notes = compare_file(f, args.after / rel, ignore, args.alias)
         bad += bool(faults)
         print(f"{rel}: {'DIFFERS' if faults else 'identical'}" + (f" ({notes})" if notes else ""))
         for line in faults[: args.show]:
