@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 RUNTIME := $(VENV)/.runtime-installed
 DEV := $(VENV)/.dev-installed
 
-.PHONY: install solve test lint clean reproduce
+.PHONY: install solve test lint clean reproduce schemas
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -38,6 +38,9 @@ lint: install
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
+
+schemas: install  # the output documents' JSON Schemas, generated from their models
+	$(BIN)/python -m mh370nlp.results.reference
 
 reproduce: install
 	$(BIN)/python scripts/reproduce.py
