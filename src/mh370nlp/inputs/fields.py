@@ -2,7 +2,7 @@
 one-line fault reports of :class:`pydantic.ValidationError` (``<key>: <fault>``)."""
 
 import math
-from typing import Annotated, Any
+from typing import Annotated, Any, ClassVar
 
 from pydantic import (
     AfterValidator,
@@ -155,6 +155,7 @@ class Table(BaseModel):
     """A TOML table: strict types, finite numbers, no unknown keys (a wrong unit suffix is named)."""
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+    MERGE_WHOLE: ClassVar[bool] = False  # a table that states one thing: a file that extends replaces it whole
 
     @model_validator(mode="before")
     @classmethod
@@ -204,13 +205,27 @@ def _fault_text(err: dict) -> str:
     return " ".join(str(err["msg"]).split())
 
 
+def fault_parts(err: dict) -> tuple:
+    """The key path of an error of a :class:`pydantic.ValidationError`: its location, then the dotted key a
+    fault found above the key it concerns carries (``"sweep.region[0]"`` -> ``("sweep", "region", 0)``)."""
+    parts = list(err["loc"])
+    extra = (err.get("ctx") or {}).get("key", "") if err["type"] == FAULT else ""
+    for p in (p for p in extra.split(".") if p):
+        name, _, index = p.partition("[")
+        parts.append(name)
+        if index.rstrip("]").isdigit():
+            parts.append(int(index.rstrip("]")))
+    return tuple(parts)
+
+
+def dotted(parts: tuple) -> str:
+    """``("sweep", "region", 0)`` -> ``"sweep.region[0]"``."""
+    out = ""
+    for part in parts:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
 def first_fault(errors: list[dict]) -> tuple[str, str]:
     """The dotted key and the fault text of the first error of a :class:`pydantic.ValidationError`."""
-    err = errors[0]
-    loc = list(err["loc"])
-    extra = (err.get("ctx") or {}).get("key", "") if err["type"] == FAULT else ""
-    loc += [p for p in extra.split(".") if p]
-    dotted = ""
-    for part in loc:
-        dotted += f"[{part}]" if isinstance(part, int) else (f".{part}" if dotted else str(part))
-    return dotted or "(file)", _fault_text(err)
+    return dotted(fault_parts(errors[0])) or "(file)", _fault_text(errors[0])

@@ -25,6 +25,7 @@ from .fields import (  # noqa: F401 - re-exported: the model's value types and f
     Table,
     UtcTime,
     fault,
+    fault_parts,
     first_fault,
     integer,
     number,

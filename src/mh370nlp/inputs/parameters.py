@@ -50,6 +50,8 @@ NAVIGATIONS = (
 
 
 class _Bound(Table):
+    MERGE_WHOLE = True
+
     @model_validator(mode="after")
     def _ordered(self):
         lo, hi, start = self.lower, self.upper, self.start
@@ -61,6 +63,8 @@ class _Bound(Table):
 
 
 class _Axis(Table):
+    MERGE_WHOLE = True
+
     @model_validator(mode="after")
     def _divides(self):
         lo, hi, step = self.lower, self.upper, self.step

@@ -5,16 +5,15 @@ The keys, their types, ranges and defaults are declared once, in the pydantic mo
 part of the key names (``bank_deg``, ``duration_min``, ``lat_deg``); a key with another unit suffix is reported
 as a wrong unit.  Every fault is one line naming the key and the file: an unknown key, a wrong type or unit, a
 value out of range, inverted bounds, a step that does not divide its axis, or a time outside the ephemeris or the
-weather.  The file is UTF-8 text; a leading byte-order mark (as some Windows editors write) is accepted.  See
+weather.  The file is UTF-8 text; a leading byte-order mark (as some Windows editors write) is accepted.  A file
+may extend another and give only what differs (``extends``; the merge: :mod:`mh370nlp.inputs.extends`).  See
 ``docs/cli.md`` for the key reference and ``problems/pleter2016.toml`` for an annotated example.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,7 +25,9 @@ from ..core.errors import Mh370Error, ProblemFileError
 from ..core.timebase import format_clock, parse_utc
 from ..models.aircraft import Aircraft, FuelBookkeeping
 from ..models.satellite import ephemeris
-from .model import EXHAUSTION_WINDOW_UTC, SPEED2_KEYS, SPEED_KEYS, ProblemFile, first_fault
+from .extends import PATH_KEYS, Chain, read_chain, read_document
+from .files import file_fault
+from .model import EXHAUSTION_WINDOW_UTC, SPEED2_KEYS, SPEED_KEYS, ProblemFile, fault_parts, first_fault
 
 PARAMS = ("ttt_min", "tk_deg", "speed", "fl")
 
@@ -161,48 +162,18 @@ class Problem:
 
 
 # ------------------------------------------------------------------------------------ reading
-def file_fault(path: Path) -> str | None:
-    """Why ``path`` cannot be an input file (missing, a directory, empty), or None."""
-    if not path.exists():
-        return "no such file"
-    if path.is_dir():
-        return "is a directory, not a file"
-    if path.is_file() and path.stat().st_size == 0:
-        return "is empty"
-    return None
-
-
-def _read_text(path: Path) -> tuple[bytes, str]:
-    """The bytes and the text of a problem file; every fault of the file itself names the file."""
-    fault = file_fault(path)
-    if fault is not None:
-        raise ProblemFileError(path, None, fault)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ProblemFileError(path, None, f"cannot read: {exc.strerror or exc}") from None
-    if b"\x00" in raw:
-        raise ProblemFileError(path, None, "a binary file, not a TOML problem file")
-    try:
-        text = raw.decode("utf-8-sig")  # a leading byte-order mark is accepted
-    except UnicodeDecodeError as exc:
-        raise ProblemFileError(path, None, f"not UTF-8 text (byte {exc.start}): not a TOML problem file") from None
-    if not text.strip():
-        raise ProblemFileError(path, None, "is empty (a problem file needs name, [start], [cruise], [parameters])")
-    return raw, text
-
-
 def read_problem_text(path: str | Path) -> str:
-    """The text of a problem file, with the checks of :func:`load_problem` on the file itself."""
-    return _read_text(Path(path))[1]
+    """The text of a problem file (not of its bases), with the checks of :func:`load_problem` on the file."""
+    raw, _ = read_document(Path(path))
+    return raw.decode("utf-8-sig")
 
 
-_PATH_KEYS = {"weather": "path", "observations": "handshakes"}  # the keys that hold paths relative to the file
+_PATH_KEYS = {"": "extends", **dict(PATH_KEYS)}  # the keys that hold paths relative to the file, by section
 
 
 def rebase_problem_paths(text: str, old_dir: str | Path, new_dir: str | Path) -> str:
-    """The text of a problem file moved from ``old_dir`` to ``new_dir``: its relative paths (``weather.path``,
-    ``observations.handshakes``) rewritten so that they still name the same files."""
+    """The text of a problem file moved from ``old_dir`` to ``new_dir``: its relative paths (``extends``,
+    ``weather.path``, ``observations.handshakes``) rewritten so that they still name the same files."""
     import re
 
     section = ""
@@ -220,24 +191,16 @@ def rebase_problem_paths(text: str, old_dir: str | Path, new_dir: str | Path) ->
     return "\n".join(out) + ("\n" if text.endswith("\n") else "")
 
 
-def _file_model(path: Path, text: str) -> ProblemFile:
+def _file_model(chain: Chain) -> ProblemFile:
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemFileError(path, None, f"not valid TOML: {exc}") from None
-    try:
-        return ProblemFile.model_validate(doc)
+        return ProblemFile.model_validate(chain.document)
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
         key, fault = first_fault(errors)
         more = f"; {len(errors) - 1} more fault(s) after this one" if len(errors) > 1 else ""
-        raise ProblemFileError(path, key, fault + more) from None
-
-
-def _relative(path: Path, value: str) -> str | None:
-    if not value:
-        return None
-    return value if os.path.isabs(value) else str((path.parent / value).resolve())
+        at = chain.blame(fault_parts(errors[0]))
+        via = f"; a base of {chain.files[0]}" if at != chain.files[0] else ""
+        raise ProblemFileError(at, key, fault + more + via) from None
 
 
 def _bound(b) -> Bound:
@@ -286,19 +249,20 @@ def _sweep_settings(f: ProblemFile, search: dict[str, dict[str, Axis]]) -> Sweep
 
 
 def load_problem(path: str | Path) -> Problem:
-    """Read and check a problem file.  Raises :class:`ProblemFileError` naming the key, the fault and the file."""
+    """Read and check a problem file, and the bases it extends (:mod:`mh370nlp.inputs.extends`).  Raises
+    :class:`ProblemFileError` naming the key, the fault and the file."""
     path = Path(path)
-    raw, text = _read_text(path)
-    f = _file_model(path, text)
+    chain = read_chain(path, ProblemFile)
+    f = _file_model(chain)
     key = f.speed_key
-    hs = _relative(path, f.observations.handshakes)
+    hs = f.observations.handshakes or None  # absolute: read_chain resolved it
     if hs is not None and (fault := file_fault(Path(hs))) is not None:
         raise ProblemFileError(path, "observations.handshakes", f"{hs}: {fault}")
     p = f.parameters
     search = {box: _axes(axes, key, internal=False) for box, axes in f.search.items()}
     return Problem(
         path=str(path),
-        sha256=hashlib.sha256(raw).hexdigest(),
+        sha256=chain.sha256,
         name=f.name,
         description=f.description,
         reference=f.reference,
@@ -342,7 +306,7 @@ def load_problem(path: str | Path) -> Problem:
         },
         search=search,
         solver=f.solver.model_dump(),
-        weather_path=_relative(path, f.weather.path),
+        weather_path=f.weather.path or None,
         weather_method=f.weather.method,
         weather_out_of_domain=f.weather.out_of_domain,
         ephemeris=ephemeris(f.satellite.ephemeris).name,

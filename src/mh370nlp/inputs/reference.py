@@ -12,6 +12,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from .extends import MERGE_RULES, whole_tables
 from .model import MAX_AXIS_VALUES, PARAMETERS, ProblemFile
 
 SCHEMA_PATH = Path(__file__).with_name("schemas") / "problem.schema.json"
@@ -24,16 +25,50 @@ _HEAD = {
     "percent, _per_t2 per tonne squared, _utc a UTC time; fl is a flight level, mach a Mach number, counts "
     "(max_iter, retries, steps_per_interval) and tol have no unit. An integer key also accepts an integral "
     "float (200.0), and the loader checks what a schema cannot say: a step divides its axis, axes lie within "
-    "the bounds, the times lie within the ephemeris.",
+    "the bounds, the times lie within the ephemeris. " + MERGE_RULES,
 }
 
 
+EXTENDS = {
+    "type": "string",
+    "minLength": 1,
+    "description": "the problem file this one extends, relative to this file; this file gives what differs",
+}
+
+
+def _required_when_whole(schema: dict, node: dict, whole: set[str]) -> dict:
+    """The ``required`` lists of ``node`` and of the tables it merges (not those replaced whole), as a schema
+    to apply to a file that extends nothing (empty: none)."""
+    name = node["$ref"].split("/")[-1] if "$ref" in node else None
+    if name in whole:
+        return {}
+    target = schema["$defs"][name] if name else node
+    out: dict[str, Any] = {"required": target["required"]} if target.get("required") else {}
+    subs = {}
+    for key, sub in target.get("properties", {}).items():
+        for alt in sub.get("anyOf", [sub]):
+            if "$ref" in alt and (inner := _required_when_whole(schema, alt, whole)):
+                subs[key] = inner
+    return out | ({"properties": subs} if subs else {})
+
+
 def problem_json_schema() -> dict[str, Any]:
-    """The JSON Schema (draft 2020-12) of problem files, generated from :class:`ProblemFile`."""
+    """The JSON Schema (draft 2020-12) of problem files, generated from :class:`ProblemFile`.
+
+    A file may extend another (``extends``) and then omit any key its base gives, so the keys a problem needs
+    are required only of a file that extends nothing (``if``/``else``); a table replaced whole by a file that
+    extends (a parameter's bounds, an axis, the waypoint) keeps its own ``required``."""
     schema = ProblemFile.model_json_schema()
     schema.pop("title", None)
     schema.pop("description", None)
-    return {**_HEAD, **schema}
+    whole = whole_tables(ProblemFile)
+    complete = _required_when_whole(schema, schema, whole)
+    schema.pop("required", None)
+    for name, model in schema["$defs"].items():
+        if name not in whole:
+            model.pop("required", None)
+    schema["properties"] = {"extends": EXTENDS, **schema["properties"]}
+    return {**_HEAD, **schema, "if": {"required": ["extends"]}, "else": complete}
 
 
 def schema_text() -> str:
@@ -102,7 +137,8 @@ def _table(schema: dict, model: dict, title: str, skip=()) -> list[str]:
 
 def reference_markdown() -> str:
     """The problem-file reference of docs/cli.md, every key with its type, range, default and meaning."""
-    schema = problem_json_schema()
+    schema = ProblemFile.model_json_schema()  # the keys a whole problem needs are "required"
+    schema["properties"] = {**schema["properties"], "extends": EXTENDS}
     defs = schema["$defs"]
     out = [
         "## Problem files",
@@ -114,13 +150,24 @@ def reference_markdown() -> str:
         "step does not divide its range or whose values leave the bounds, or a time outside the ephemeris is "
         "refused with one line `mh370nlp: error: <key>: <fault> (<file>)` and exit status 2, and nothing is "
         "written. The JSON Schema `mh370nlp/inputs/schemas/problem.schema.json` ships in the package, generated "
-        "from the same model (`mh370nlp.inputs.model`). Paths are relative to the problem file.",
+        "from the same model (`mh370nlp.inputs.model`). Paths are relative to the file that states them.",
+        "",
+        MERGE_RULES.replace('extends = "../pleter2016.toml"', '`extends = "../pleter2016.toml"`')
+        + " For example, the paper's hypothesis at FL350:",
+        "",
+        "```toml",
+        'extends = "../pleter2016.toml"',
+        'name = "pleter2016-fl350"',
+        "",
+        "[cruise]",
+        "fl = 350.0",
+        "```",
         "",
         *_table(
             schema,
             schema,
             "top level",
-            skip=[k for k in schema["properties"] if k not in ("name", "description", "reference")],
+            skip=[k for k in schema["properties"] if k not in ("name", "description", "reference", "extends")],
         ),
     ]
     for section in ("start", "turn", "cruise", "observations", "fuel", "glide"):

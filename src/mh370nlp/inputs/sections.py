@@ -34,6 +34,8 @@ class Turn(Table):
 class Waypoint(Table):
     """A waypoint of LNAV's direct-to (cruise.navigation = "great-circle")."""
 
+    MERGE_WHOLE = True
+
     lat_deg: number("deg", "latitude, north positive", ge=-90.0, le=90.0)
     lon_deg: number("deg", "longitude, east positive", ge=-360.0, le=360.0)
 
