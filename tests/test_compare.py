@@ -16,7 +16,7 @@ import pytest
 
 from mh370nlp.cli.main import main
 from mh370nlp.inputs.handshakes import load_handshakes
-from mh370nlp.inputs.problem import load_problem, rebase_problem_paths
+from mh370nlp.inputs.problem import load_problem
 from mh370nlp.results.documents import COMPARISON_KIND, read_document, validate
 from mh370nlp.search import compare
 
@@ -27,23 +27,20 @@ MODES = ROOT / "problems" / "modes"
 ONE_START = """[sweep.starts.compare]
 ttt_min = { lower = 12.0, upper = 12.0, step = 1.0 }
 tk_deg = { lower = 188.0, upper = 188.0, step = 1.0 }
-mach = { lower = 0.84, upper = 0.84, step = 0.01 }
+SPEED
 fl = { lower = 390.0, upper = 390.0, step = 10.0 }
 """
+MACH_START = "mach = { lower = 0.84, upper = 0.84, step = 0.01 }"
 BFO_FITTED = ("arc2", "arc3", "arc4", "arc5", "call2314", "arc6")  # bfo_select 19:41-00:12 of the mode files
 BIAS_PRIOR_HZ, BIAS_SIGMA_HZ = 150.0, 25.0  # [satellite] of the mode files
 
 
-def mode_file(folder: Path, source: str, *, name: str | None = None, changes=()) -> Path:
-    """A copy of ``problems/modes/<source>.toml`` in ``folder`` with one start (TTT 12, TK 188, M0.84, FL390)."""
-    text = rebase_problem_paths((MODES / f"{source}.toml").read_text(), MODES, folder)
-    text, n = re.subn(r"\[sweep\.starts\.compare\][^\n]*\n(.+\n)+", ONE_START, text)
-    assert n == 1
-    for old, new in ((f'name = "{source}"', f'name = "{name or source}"'), *changes):
-        assert old in text, old
-        text = text.replace(old, new)
+def mode_file(folder: Path, source: str, *, name: str | None = None, changes: str = "", speed=MACH_START) -> Path:
+    """A problem in ``folder`` that extends ``problems/modes/<source>.toml``, with one start (TTT 12, TK 188,
+    M0.84 (``speed``), FL390) and ``changes`` (TOML tables over the mode's)."""
+    text = f'extends = "{MODES / source}.toml"\nname = "{name or source}"\n\n{changes}\n'
     path = folder / f"{name or source}.toml"
-    path.write_text(text)
+    path.write_text(text + ONE_START.replace("SPEED", speed))
     return path
 
 
@@ -69,15 +66,12 @@ def small(tmp_path_factory):
     folder = tmp_path_factory.mktemp("compare")
     files = [
         mode_file(folder, "constant-track"),
-        mode_file(folder, "great-circle", changes=[('objective = "bto+bfo"', 'objective = "bto"')]),
+        mode_file(folder, "great-circle", changes='[observations]\nobjective = "bto"'),
         mode_file(
             folder,
             "constant-track",
             name="fuel-short",
-            changes=[
-                ('constraint = "off"', 'constraint = "hard"'),
-                ("fuel_at_acars_kg = 43800.0", "fuel_at_acars_kg = 60000.0"),
-            ],
+            changes='[fuel]\nconstraint = "hard"\nfuel_at_acars_kg = 60000.0',
         ),
     ]
     out = folder / "out"
@@ -133,14 +127,17 @@ def test_constant_cas_at_a_held_fl_is_constant_mach(small, tmp_path):
     """At a fixed pressure altitude the CAS fixes the impact pressure and so the Mach: a CAS mode's sweep (summary,
     tables and comparison in cas_kt) must land on the Mach mode's optimum."""
     files, out, _ = small
-    axes = (
-        ("0.70, upper = 0.90, start = 0.84", "200.0, upper = 330.0, start = 250.0"),
-        ("0.80, upper = 0.88, step = 0.02", "240.0, upper = 260.0, step = 10.0"),
-        ("0.84, upper = 0.84, step = 0.01", "250.0, upper = 250.0, step = 1.0"),
-    )  # parameters, box, start
-    changes = [('speed = "mach"', 'speed = "cas"')]
-    changes += [(f"mach = {{ lower = {a} }}", f"cas_kt = {{ lower = {b} }}") for a, b in axes]
-    cas = mode_file(tmp_path, "constant-track", name="constant-track-cas", changes=changes)
+    changes = """[cruise]
+navigation = "constant-track"
+speed = "cas"
+[parameters]
+cas_kt = { lower = 200.0, upper = 330.0, start = 250.0 }
+[search.box]
+tk_deg = { lower = 180.0, upper = 195.0, step = 1.0 }
+cas_kt = { lower = 240.0, upper = 260.0, step = 10.0 }
+"""  # constant-track.toml at constant CAS: what the modes share (base/common.toml) and CAS bounds and axes
+    start = "cas_kt = { lower = 250.0, upper = 250.0, step = 1.0 }"
+    cas = mode_file(tmp_path, "base/common", name="constant-track-cas", changes=changes, speed=start)
     assert main(["compare", str(cas), "-o", str(tmp_path / "out"), "-j", "1", "-q"]) == 0
     doc = read_document(tmp_path / "out" / "comparison.json", (COMPARISON_KIND,))
     validate(doc)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -29,10 +31,31 @@ def test_pleter2016_states_the_paper():
     assert sizes["ttt_min"] * sizes["tk_deg"] * sizes["fl"] * sizes["mach"] == 42_240
 
 
-@pytest.mark.parametrize("name", ["pleter2016.toml", "north336.toml", "constant_tas.toml"])
+MODES = sorted((ROOT / "problems" / "modes").glob("*.toml"))
+SHIPPED = ["pleter2016.toml", "north336.toml", "constant_tas.toml", *(f"modes/{m.name}" for m in MODES)]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_problems_load(name):
     p = load_problem(ROOT / "problems" / name)
-    assert p.sha256 and p.weather_path
+    assert p.sha256 and p.weather_path and Path(p.weather_path).is_file()
+
+
+@pytest.mark.parametrize("mode", MODES, ids=[m.stem for m in MODES])
+def test_each_mode_is_a_few_lines_stating_its_hypothesis(mode):
+    """A mode file extends what the modes share and states what it is: name, description, reference and what it
+    assumes; the rest is its bases'."""
+    text = mode.read_text()
+    doc = tomllib.loads(text)
+    assert doc["name"] == mode.stem and doc["description"] and doc["reference"] and "extends" in doc
+    assert "# Assumes: " in text and len(text.splitlines()) <= 30
+    assert load_problem(mode).name == mode.stem
+
+
+@pytest.mark.parametrize("base", sorted((ROOT / "problems" / "modes" / "base").glob("*.toml")), ids=lambda p: p.stem)
+def test_the_bases_of_the_modes_are_not_problems_on_their_own(base):
+    with pytest.raises(ProblemFileError, match="name: missing"):
+        load_problem(base)
 
 
 FAULTS = [

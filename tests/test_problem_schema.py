@@ -14,6 +14,11 @@ from mh370nlp.inputs.reference import SCHEMA_PATH, problem_json_schema, referenc
 from .conftest import ROOT
 
 SHIPPED = ["pleter2016.toml", "north336.toml", "constant_tas.toml"]
+EXTENDING = sorted(
+    str(p.relative_to(ROOT / "problems"))
+    for p in (ROOT / "problems" / "modes").rglob("*.toml")
+    if "extends" in tomllib.loads(p.read_text())
+)
 
 
 def test_shipped_schema_is_the_generated_one():
@@ -72,6 +77,12 @@ def test_shipped_problems_validate_against_the_schema(name):
     doc = tomllib.loads((ROOT / "problems" / name).read_text())
     jsonschema.Draft202012Validator(problem_json_schema()).validate(doc)
     ProblemFile.model_validate(doc)
+
+
+@pytest.mark.parametrize("name", EXTENDING)
+def test_files_that_extend_validate_against_the_schema(name):
+    doc = tomllib.loads((ROOT / "problems" / name).read_text())
+    jsonschema.Draft202012Validator(problem_json_schema()).validate(doc)
 
 
 def test_schema_refuses_what_the_model_refuses():
