@@ -115,7 +115,7 @@ def _unwrap(tp: Any) -> Any:
     return tp
 
 
-def _kind(model: Any, key: str) -> Any:
+def table_kind(model: Any, key: str) -> Any:
     """What ``key`` is in ``model``: a table model (merged), a :class:`_Mapping`, or None (replaced whole:
     a value, a table that states one thing, or a key the model does not know)."""
     if isinstance(model, _Mapping):
@@ -148,7 +148,7 @@ def _record(provenance: dict[tuple, int], where: tuple, value: Any, kind: Any, f
     """Note that file ``file`` states ``value`` at ``where`` (each leaf, and each table replaced whole)."""
     if isinstance(value, dict) and kind is not None:
         for k, v in value.items():
-            _record(provenance, (*where, k), v, _kind(kind, k), file)
+            _record(provenance, (*where, k), v, table_kind(kind, k), file)
     elif isinstance(value, dict):  # a table replaced whole, or one the model does not know
         provenance[where] = file
         for k, v in value.items():
@@ -160,7 +160,7 @@ def _record(provenance: dict[tuple, int], where: tuple, value: Any, kind: Any, f
 def _overlay(base: dict, over: dict, model: Any, where: tuple, provenance: dict[tuple, int], file: int) -> dict:
     out = dict(base)
     for key, value in over.items():
-        kind, at = _kind(model, key), (*where, key)
+        kind, at = table_kind(model, key), (*where, key)
         if isinstance(value, dict) and isinstance(out.get(key), dict) and kind is not None:
             out[key] = _overlay(out[key], value, kind, at, provenance, file)
             continue

@@ -1,8 +1,10 @@
-"""The problem file as a declarative model: one pydantic model per TOML section, and the top-level file.
+"""The problem as a declarative model: one pydantic model per TOML section, and :class:`Problem`, the whole.
 
-Every key is declared once here, with its type, its range, its default and a description; the JSON Schema of
-problem files (``schemas/problem.schema.json``) is generated from these models and the loader
-(:func:`mh370nlp.inputs.problem.load_problem`) validates with them.  Units are part of the key names; a count
+Every key is declared once, with its type, its range, its default and a description (here and in
+:mod:`~mh370nlp.inputs.sections`, :mod:`~mh370nlp.inputs.parameters`); the JSON Schema of problem files
+(``schemas/problem.schema.json``) is generated from these models, :meth:`Problem.load` validates a file with them,
+and what a solve needs beyond the file's keys (times in seconds, absolute paths, the bounds in internal names, the
+sweep's settings) is derived from them, as cached properties.  Units are part of the key names; a count
 (``max_iter``) or a ratio (``tol``) has none.  Unknown keys are refused, and a key whose stem is known with
 another unit suffix (``bank_rad``) is reported as a wrong unit.
 
@@ -12,11 +14,21 @@ as :class:`~pydantic_core.PydanticCustomError` of type ``"mh370nlp"`` whose cont
 for a fault found above the key it concerns, the key's dotted path below the failing model (``ctx["key"]``).
 """
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, ValidationInfo, model_validator
 
 from ..core.constants import T7_S
+from ..core.errors import ProblemFileError
 from ..core.timebase import format_clock, parse_utc
 from ..models.satellite import ephemeris
+from .extends import Chain, read_chain, table_kind
 from .fields import (  # noqa: F401 - re-exported: the model's value types and fault reports
     DEFAULT_HESSIAN,
     FAULT,
@@ -33,6 +45,7 @@ from .fields import (  # noqa: F401 - re-exported: the model's value types and f
     unknown_key,
     within,
 )
+from .files import file_fault
 from .parameters import (  # noqa: F401 - re-exported
     AXES,
     BOUNDS,
@@ -59,13 +72,32 @@ from .sections import (  # noqa: F401 - re-exported
     Turn,
     Weather,
 )
+from .settings import PARAMS, Axis, Bound, SweepSettings
 
 
-# ------------------------------------------------------------------------------------ the file
-class ProblemFile(Table):
-    """A problem file: a flight hypothesis (see problems/pleter2016.toml for an annotated example)."""
+# ------------------------------------------------------------------------------------ the problem
+@dataclass(frozen=True)
+class Source:
+    """Where a loaded problem comes from: the file given, the sha256 of its content (of every file of its chain
+    of ``extends``: :attr:`mh370nlp.inputs.extends.Chain.sha256`) and that chain, the file given first."""
+
+    path: str = ""
+    sha256: str = ""
+    files: tuple[str, ...] = ()
+
+
+class Problem(Table):
+    """A flight hypothesis: a problem file, validated (see problems/pleter2016.toml for an annotated example).
+
+    Immutable.  :meth:`load` reads a file and the bases it extends; its sections hold the file's keys and their
+    defaults, with relative paths made absolute.  What a solve needs beyond them is derived, once, as cached
+    properties: of the sections (``start.time_s``, ``glide.duration_s``, ``fuel.bookkeeping``,
+    ``aircraft.model``, ``weather.file``, ...) and of the whole (:attr:`bounds` and :attr:`param_names` in
+    internal names, :attr:`search_axes`, :attr:`sweep_settings`).  :meth:`updated` gives the problem with some
+    keys changed, checked as a file is."""
 
     model_config = ConfigDict(title="mh370nlp problem file")
+    _source: Source = PrivateAttr(default_factory=Source)
 
     name: str = Field(min_length=1, description="short name, used in outputs")
     description: str = Field("", description="one line on the hypothesis")
@@ -84,9 +116,163 @@ class ProblemFile(Table):
     weather: Weather = Field(default_factory=Weather)
     satellite: Satellite = Field(default_factory=Satellite)
 
+    # --------------------------------------------------------------------------- loading and updating
+    @classmethod
+    def load(cls, path: str | Path) -> Problem:
+        """Read and check a problem file and the bases it extends (:mod:`mh370nlp.inputs.extends`).  Raises
+        :class:`ProblemFileError` naming the key, the fault and the file that states it."""
+        path = Path(path)
+        chain = read_chain(path, cls)
+        source = Source(str(path), chain.sha256, tuple(str(f) for f in chain.files))
+        try:
+            problem = cls.model_validate(chain.document, context={"source": source})
+        except ValidationError as exc:
+            raise _file_error(exc, chain) from None
+        hs = problem.observations.handshakes_file
+        if hs is not None and (fault := file_fault(hs)) is not None:
+            at = chain.blame(("observations", "handshakes"))
+            raise ProblemFileError(at, "observations.handshakes", f"{hs}: {fault}")
+        return problem
+
+    def updated(self, changes: Mapping[str, Any]) -> Problem:
+        """This problem with the keys ``changes`` names (dotted file keys) set, and checked as a file is:
+        ``p.updated({"fuel.constraint": "off", "parameters.fl": {"lower": 300.0, "upper": 450.0}})`` (a table of
+        one thing, such as a bound, is given whole or by its own key: ``"parameters.fl.free"``).  The source
+        (path, sha256) is this problem's.  A fault raises :class:`ProblemFileError` naming the key."""
+        doc = self.model_dump()
+        for key, value in changes.items():
+            *head, last = key.split(".")
+            node = doc
+            for part in head:
+                if not isinstance(node.get(part), dict):
+                    node[part] = {}
+                node = node[part]
+            node[last] = value
+        try:
+            return type(self).model_validate(doc, context={"source": self._source})
+        except ValidationError as exc:
+            key, fault = first_fault(exc.errors(include_url=False))
+            raise ProblemFileError(self.path or "(no file)", key, f"{fault} (in an update of the problem)") from None
+
+    def changes_from(self, other: Problem) -> dict[str, Any]:
+        """The dotted file keys in which this problem differs from ``other``, with this problem's values:
+        ``other.updated(p.changes_from(other)) == p`` for two problems of the same source (what a worker applies
+        to the problem it loads from the file)."""
+        out: dict[str, Any] = {}
+        _changes(other.model_dump(), self.model_dump(), type(self), (), out)
+        return out
+
+    # --------------------------------------------------------------------------- where it comes from
+    @property
+    def path(self) -> str:
+        """The problem file given to :meth:`load` (empty for a problem validated from a document)."""
+        return self._source.path
+
+    @property
+    def sha256(self) -> str:
+        """The sha256 of the problem's files: of the file, or of the chain of files it extends."""
+        return self._source.sha256
+
+    @property
+    def files(self) -> tuple[str, ...]:
+        """The file given and the bases it extends, in that order."""
+        return self._source.files
+
+    # --------------------------------------------------------------------------- the decision variables
     @property
     def speed_key(self) -> str:
+        """The name of the speed parameter in files and outputs: ``mach``, ``tas_kt`` or ``cas_kt``."""
         return SPEED_KEYS[self.cruise.speed]
+
+    @cached_property
+    def param_names(self) -> tuple[str, ...]:
+        """Every decision variable (internal names): the four of :data:`PARAMS`, then the hypothesis's extras
+        (the order of :attr:`mh370nlp.models.dynamics.FlightModel.param_names`)."""
+        extra = ("speed2", "speed_change_min") if self.cruise.speed_change else ()
+        return PARAMS + extra + (("wp_lat_deg", "wp_lon_deg") if self.cruise.waypoint is not None else ())
+
+    def param_key(self, internal: str) -> str:
+        """The file and output name of an internal parameter name."""
+        if internal == "speed":
+            return self.speed_key
+        return SPEED2_KEYS[self.cruise.speed] if internal == "speed2" else internal
+
+    @cached_property
+    def bounds(self) -> dict[str, Bound]:
+        """The bounds of every decision variable, internal names: [parameters], FL held at ``cruise.fl`` when it
+        gives none, and a waypoint's coordinates held at ``cruise.waypoint`` unless they are free."""
+        p, c = self.parameters, self.cruise
+        out = {}
+        for name in self.param_names:
+            key = self.param_key(name)
+            b = getattr(p, key)
+            if key in ("wp_lat_deg", "wp_lon_deg"):
+                v = getattr(c.waypoint, key.removeprefix("wp_"))
+                out[name] = Bound(v, v, False, v) if b is None else Bound(b.lower, b.upper, b.free, v)
+            elif b is None:  # fl: held at cruise.fl
+                out[name] = Bound(c.fl, c.fl, False)
+            else:
+                out[name] = Bound(b.lower, b.upper, b.free, b.start)
+        return out
+
+    def default_start(self) -> dict[str, float]:
+        """Start values: each parameter's ``start``, else the middle of its bounds (FL: ``cruise.fl``)."""
+        out = {}
+        for k in self.param_names:
+            b = self.bounds[k]
+            if b.start is not None:
+                out[k] = b.start
+            elif k == "fl":  # held fixed, or free: cruise.fl is the level the hypothesis names
+                out[k] = self.cruise.fl
+            else:
+                out[k] = 0.5 * (b.lower + b.upper) if b.free else b.lower
+        return out
+
+    # --------------------------------------------------------------------------- boxes and the sweep
+    def _axes(self, box: BaseModel, *, internal: bool) -> dict[str, Axis]:
+        out = {}
+        for k in ("ttt_min", "tk_deg", self.speed_key, "fl"):
+            a = getattr(box, k)
+            if a is not None:
+                out["speed" if internal and k == self.speed_key else k] = Axis(a.lower, a.upper, a.step)
+        return out
+
+    @cached_property
+    def search_axes(self) -> dict[str, dict[str, Axis]]:
+        """The [search] boxes: box name -> file key -> axis."""
+        return {box: self._axes(axes, internal=False) for box, axes in self.search.items()}
+
+    @cached_property
+    def sweep_settings(self) -> SweepSettings:
+        """The [sweep] of ``mh370nlp sweep`` in internal names; the start boxes default to the [search] boxes, the
+        boxes swept to every start box, the region to every search box, a speed's cluster tolerance to mach's."""
+        key, sw = self.speed_key, self.sweep
+        starts = {box: self._axes(axes, internal=True) for box, axes in sw.starts.items()}
+        if not starts:  # no start grid given: start from every point of the search boxes
+            starts = {box: self._axes(axes, internal=True) for box, axes in self.search.items()}
+        tol, st = sw.cluster_tol, sw.screen_steps
+        speed_tol = tol.mach if key == "mach" or getattr(tol, key) is None else getattr(tol, key)
+        bounds = {
+            ("speed" if k == key else k): Bound(b.lower, b.upper, b.free, b.start)
+            for k in ("ttt_min", "tk_deg", key, "fl")
+            if (b := getattr(sw.bounds, k)) is not None
+        }
+        return SweepSettings(
+            starts=starts,
+            boxes=tuple(sw.boxes or starts),
+            cluster_tol={"ttt_min": tol.ttt_min, "tk_deg": tol.tk_deg, "speed": speed_tol, "fl": tol.fl},
+            bounds=bounds,
+            threshold_km=sw.threshold_km,
+            timeout_s=sw.timeout_s,
+            retries=sw.retries,
+            region=tuple(sw.region or self.search),
+            screen_steps={"ttt_min": st.ttt_min, "tk_deg": st.tk_deg, "speed": getattr(st, key), "fl": st.fl},
+            screen_step_s=sw.screen_step_s,
+            basin_km=sw.basin_km,
+            density_bin_deg=sw.density_bin_deg,
+            density_tol_deg=sw.density_tol_deg,
+            screen={box: self._axes(axes, internal=True) for box, axes in sw.screen.items()},
+        )
 
     def parameter_bounds(self) -> dict[str, tuple[float, float, bool]]:
         """File key -> (lower, upper, free) of the four parameters; FL defaults to cruise.fl held fixed."""
@@ -97,8 +283,8 @@ class ProblemFile(Table):
         return out
 
     @model_validator(mode="after")
-    def _consistent(self):
-        """The checks across sections, in the order of the file."""
+    def _consistent(self, info: ValidationInfo):
+        """The checks across sections, in the order of the file; then the source the loader passes."""
         self._check_times()
         self._check_speed_keys()
         self._check_modes()
@@ -126,6 +312,9 @@ class ProblemFile(Table):
             self._check_screen_steps(b)
         for box, axes in self.sweep.screen.items():
             _axes_within(axes, sweep_bounds, f"sweep.screen.{box}", "[sweep] bounds over [parameters]")
+        source = (info.context or {}).get("source")
+        if source is not None:
+            self._source = source
         return self
 
     def _check_screen_steps(self, box: str) -> None:
@@ -210,3 +399,32 @@ def _axes_within(axes: BaseModel, bounds: dict[str, tuple[float, float, bool]], 
             v = getattr(a, end)
             if not lo - 1e-9 <= v <= hi + 1e-9:
                 raise fault(f"{v:g} outside the bounds of {k} [{lo:g}, {hi:g}] in {what}", f"{where}.{k}.{end}")
+
+
+ProblemFile = Problem  # the name of the model while the old Problem record of inputs.problem is still in use
+
+
+def _file_error(exc: ValidationError, chain: Chain) -> ProblemFileError:
+    """The first fault of a validation, named by its key and the file of the chain that states it."""
+    errors = exc.errors(include_url=False)
+    key, fault = first_fault(errors)
+    more = f"; {len(errors) - 1} more fault(s) after this one" if len(errors) > 1 else ""
+    at = chain.blame(fault_parts(errors[0]))
+    via = f"; a base of {chain.files[0]}" if at != chain.files[0] else ""
+    return ProblemFileError(at, key, fault + more + via)
+
+
+def _changes(old: dict, new: dict, model: Any, where: tuple[str, ...], out: dict[str, Any]) -> None:
+    """The leaves in which ``new`` differs from ``old`` (model dumps of ``model``), as dotted keys into ``out``; a
+    table of named tables whose names differ, or a key with a dot in it, is given whole."""
+    if old.keys() != new.keys() or any("." in str(k) for k in new):
+        out[".".join(where)] = new
+        return
+    for key, value in new.items():
+        if value == old[key]:
+            continue
+        kind = table_kind(model, key)
+        if kind is not None and isinstance(value, dict) and isinstance(old[key], dict):
+            _changes(old[key], value, kind, (*where, key), out)
+        else:
+            out[".".join((*where, key))] = value

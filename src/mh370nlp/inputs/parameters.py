@@ -7,6 +7,7 @@ from pydantic import Field, create_model, model_validator
 
 from ..core.constants import SPEED2_PARAM_KEYS, SPEED_PARAM_KEYS
 from .fields import MAX_AXIS_VALUES, Table, fault, number
+from .settings import axis_values
 
 # ----------------------------------------------------------------- the four decision variables
 # file key -> (unit, description, range); the range holds the bounds, the starts and the search axes
@@ -83,6 +84,10 @@ class _Axis(Table):
             raise fault(f"step {step:g} gives {n + 1} values, more than {MAX_AXIS_VALUES}", "step")
         return self
 
+    def values(self):
+        """The axis values, ``lower`` to ``upper`` inclusive."""
+        return axis_values(self.lower, self.upper, self.step)
+
 
 def _per_parameter(kind: str, key: str):
     """The table ``Bound_<key>`` ({lower, upper, free, start}) or ``Axis_<key>`` ({lower, upper, step})."""
@@ -102,6 +107,7 @@ def _per_parameter(kind: str, key: str):
 
 BOUNDS = {k: _per_parameter("Bound", k) for k in (*PARAMETERS, *EXTRA_PARAMETERS)}
 AXES = {k: _per_parameter("Axis", k) for k in PARAMETERS}
+globals().update({m.__name__: m for m in (*BOUNDS.values(), *AXES.values())})  # importable by name: they pickle
 
 
 def _optional_per_parameter(name: str, doc: str, models: dict, required=()) -> type[Table]:

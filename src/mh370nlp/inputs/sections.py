@@ -1,11 +1,12 @@
 """The sections of a problem file ([start], [turn], [cruise], ... [satellite]), one pydantic model each."""
 
 import dataclasses
+from functools import cached_property
 from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field, create_model
 
-from ..core.constants import BFO_BIAS_HZ, BTO_BIAS_US
+from ..core.constants import BFO_BIAS_HZ, BTO_BIAS_US, T7_S
 from ..core.timebase import format_clock, parse_utc
 from ..models.aircraft import Aircraft, FuelBookkeeping
 from ..models.satellite import EPHEMERIDES
@@ -21,6 +22,11 @@ class Start(Table):
     lat_deg: number("deg", "latitude, north positive", ge=-90.0, le=90.0)
     lon_deg: number("deg", "longitude, east positive", ge=-360.0, le=360.0)
     track_deg: number("deg", "true track of the straight leg", ge=0.0, le=360.0)
+
+    @cached_property
+    def time_s(self) -> float:
+        """``time_utc`` in s after 2014-03-07T00:00Z."""
+        return parse_utc(self.time_utc)
 
 
 class Turn(Table):
@@ -61,6 +67,11 @@ class Cruise(Table):
     )
     fl: number("FL", "flight level when fl is held fixed, hundreds of ft", ge=0.0, le=500.0)
 
+    @cached_property
+    def waypoint_deg(self) -> tuple[float, float] | None:
+        """(lat, lon) of the direct-to waypoint, or None."""
+        return None if self.waypoint is None else (self.waypoint.lat_deg, self.waypoint.lon_deg)
+
 
 class Observations(Table):
     """[observations]: which handshakes the objective uses, and how."""
@@ -71,6 +82,11 @@ class Observations(Table):
     )
     bfo_select: str = Field("19:41-00:12", description="BFO handshakes (objective bto+bfo, and the BFO RMS)")
     handshakes: str = Field("", description="a handshake table CSV, relative to this file (default: the shipped)")
+
+    @cached_property
+    def handshakes_file(self) -> str | None:
+        """The handshake table to read (absolute once loaded: the loader resolves it), or None: the shipped one."""
+        return self.handshakes or None
 
 
 def _default(cls, name: str) -> Any:
@@ -139,6 +155,31 @@ class Fuel(Table):
         )
     )
 
+    @cached_property
+    def bookkeeping(self) -> FuelBookkeeping:
+        """The fuel count up to the radar fix (:class:`mh370nlp.models.aircraft.FuelBookkeeping`), times in s."""
+        return FuelBookkeeping(
+            t_takeoff_s=parse_utc(self.takeoff_utc),
+            fuel_at_takeoff_kg=self.fuel_at_takeoff_kg,
+            t_acars_s=parse_utc(self.acars_utc),
+            fuel_at_acars_kg=self.fuel_at_acars_kg,
+            average_flow_kg_h=self.average_flow_kg_h,
+            takeoff_climb_ft=self.takeoff_climb_ft,
+            acars_fl=self.acars_fl,
+            manoeuvre_fl=tuple(self.manoeuvre_fl),
+        )
+
+    @cached_property
+    def exhaustion_window_s(self) -> tuple[float, float]:
+        """The bounds of the fuel exhaustion time, s (equal when it is given: "t7" or a UTC time)."""
+        if self.exhaustion == "t7":
+            return (T7_S, T7_S)
+        if self.exhaustion == "free":
+            lo, hi = (parse_utc(x) for x in EXHAUSTION_WINDOW_UTC)
+            return (lo, hi)
+        t = parse_utc(self.exhaustion)
+        return (t, t)
+
 
 Temperature = Literal["real", "isa", "isa-no-tropopause"]
 
@@ -181,6 +222,11 @@ class AircraftSection(Table):
         _default(Aircraft, "density_temperature"), description="temperature of the air density (same choices)"
     )
 
+    @cached_property
+    def model(self) -> Aircraft:
+        """The aircraft and fuel-flow model of these numbers (:class:`mh370nlp.models.aircraft.Aircraft`)."""
+        return Aircraft(**self.model_dump())
+
 
 TurnRate = number("deg/s", "turn rate of one glide of the locus", ge=-10.0, le=10.0)
 
@@ -209,6 +255,16 @@ class Glide(Table):
         [round(-1.5 + 0.25 * i, 3) for i in range(13)],
         description="turn rates of the glides of the end-point locus E* [deg/s]",
     )
+
+    @cached_property
+    def duration_s(self) -> float:
+        """``duration_min`` in s."""
+        return 60.0 * self.duration_min
+
+    @cached_property
+    def polar(self) -> tuple[float, float] | None:
+        """(C_D0, K2) of the best-glide descent, or None: the aircraft's."""
+        return None if self.cd0 is None else (self.cd0, self.k2)
 
 
 ClusterTol = create_model(
@@ -305,6 +361,11 @@ class Weather(Table):
     path: str = Field("", description="NetCDF/GRIB grid, relative to this file (used without --weather)")
     method: Literal["linear", "smooth"] = Field("linear", description="linear, or a C2 cubic B-spline")
     out_of_domain: Literal["raise", "clamp"] = Field("raise", description="outside the grid: fail, or clamp")
+
+    @cached_property
+    def file(self) -> str | None:
+        """The grid file of the problem (absolute once loaded: the loader resolves it), or None."""
+        return self.path or None
 
 
 class Satellite(Table):

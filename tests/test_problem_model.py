@@ -1,0 +1,179 @@
+"""The problem as the validated model (:class:`mh370nlp.inputs.model.Problem`): what it derives from the file's
+keys, that it is immutable, and :meth:`~mh370nlp.inputs.model.Problem.updated` and ``changes_from``."""
+
+from __future__ import annotations
+
+import pickle
+
+import pytest
+from pydantic import ValidationError
+
+from mh370nlp.core.constants import T7_S
+from mh370nlp.core.errors import ProblemFileError
+from mh370nlp.inputs.model import Problem
+from mh370nlp.inputs.problem import load_problem, problem_record
+from mh370nlp.inputs.settings import Axis, Bound
+from mh370nlp.models.aircraft import Aircraft
+
+from .conftest import ROOT, WEATHER_NC
+
+PLETER = ROOT / "problems" / "pleter2016.toml"
+WAYPOINT = ROOT / "problems" / "modes" / "great-circle-waypoint.toml"
+
+
+@pytest.fixture(scope="module")
+def pleter() -> Problem:
+    return Problem.load(PLETER)
+
+
+# ------------------------------------------------------------------------------------ derived values
+def test_times_are_derived_in_seconds(pleter):
+    assert pleter.start.time_s == 18 * 3600 + 22 * 60  # 18:22:00 UTC, 7 March
+    assert pleter.glide.duration_s == 9 * 60
+    bk = pleter.fuel.bookkeeping
+    assert (bk.t_takeoff_s, bk.t_acars_s) == (16 * 3600 + 41 * 60 + 43, 17 * 3600 + 7 * 60 + 49)
+    assert bk.manoeuvre_fl == (450.0, 120.0) and bk.fuel_at_acars_kg == 43800.0
+    assert pleter.fuel.exhaustion_window_s == (T7_S, T7_S)
+    free = Problem.load(ROOT / "problems" / "modes" / "constant-track-exhaustion-free.toml")
+    assert free.fuel.exhaustion_window_s == (24 * 3600 + 11 * 60, T7_S)  # 00:11 on 8 March to the 7th arc
+
+
+def test_the_aircraft_model_holds_the_section(pleter):
+    a = pleter.aircraft.model
+    assert isinstance(a, Aircraft) and a.cd0 == pleter.aircraft.cd0 and a.drag_rise_factor == 1.0
+    assert a.zero_fuel_mass_kg == 174369.0 and a.engines == 2
+
+
+def test_paths_are_absolute_and_none_when_not_given(pleter):
+    assert pleter.weather.file == str(WEATHER_NC.resolve())
+    assert pleter.observations.handshakes_file is None  # the shipped table
+    assert pleter.path == str(PLETER) and pleter.files == (str(PLETER),) and len(pleter.sha256) == 64
+
+
+def test_bounds_in_internal_names(pleter):
+    assert pleter.param_names == ("ttt_min", "tk_deg", "speed", "fl")
+    assert pleter.bounds == {
+        "ttt_min": Bound(0.0, 40.0, True, 10.0),
+        "tk_deg": Bound(150.0, 291.0, True, 189.0),
+        "speed": Bound(0.70, 0.90, True, 0.84),
+        "fl": Bound(300.0, 450.0, False, None),
+    }
+    assert pleter.default_start() == {"ttt_min": 10.0, "tk_deg": 189.0, "speed": 0.84, "fl": 390.0}
+    assert [pleter.param_key(k) for k in pleter.param_names] == ["ttt_min", "tk_deg", "mach", "fl"]
+
+
+def test_a_waypoint_adds_its_coordinates(tmp_path):
+    p = Problem.load(WAYPOINT)
+    assert p.param_names[-2:] == ("wp_lat_deg", "wp_lon_deg")
+    assert p.bounds["wp_lon_deg"] == Bound(60.0, 110.0, True, 86.0)  # starts at cruise.waypoint
+    assert p.bounds["wp_lat_deg"] == Bound(-45.0, -45.0, False, -45.0)
+    assert p.cruise.waypoint_deg == (-45.0, 86.0)
+
+
+def test_fl_without_bounds_is_held_at_cruise_fl(pleter):
+    p = pleter.updated({"parameters.fl": None, "search": {}, "sweep": {}})
+    assert p.bounds["fl"] == Bound(390.0, 390.0, False, None) and p.default_start()["fl"] == 390.0
+
+
+def test_boxes_and_sweep_settings(pleter):
+    box = pleter.search_axes["refined"]
+    assert list(box) == ["ttt_min", "tk_deg", "mach", "fl"]
+    assert [len(a.values()) for a in box.values()] == [48, 11, 8, 10]  # the paper's 42 240 trajectories
+    sw = pleter.sweep_settings
+    assert sw.bounds == {"tk_deg": Bound(111.0, 471.0, True, None)}
+    assert sw.starts["refined"]["speed"] == Axis(0.82, 0.88, 0.03) and sw.boxes == ("refined", "discovery")
+    assert sw.cluster_tol == {"ttt_min": 0.25, "tk_deg": 0.25, "speed": 0.003, "fl": 1.0}
+    assert sw.region == ("refined",) and set(sw.screen) == {"discovery"}
+
+
+def test_derived_values_are_computed_once(pleter):
+    assert pleter.bounds is pleter.bounds and pleter.fuel.bookkeeping is pleter.fuel.bookkeeping
+    assert pleter.sweep_settings is pleter.sweep_settings
+
+
+def test_the_record_is_the_model_copied():
+    """The record the consumers read today holds exactly the model's values."""
+    p = Problem.load(PLETER)
+    r = load_problem(PLETER)
+    assert r == problem_record(p)
+    assert (r.t0_s, r.glide_duration_s, r.bounds, r.sweep, r.aircraft) == (
+        p.start.time_s,
+        p.glide.duration_s,
+        p.bounds,
+        p.sweep_settings,
+        p.aircraft.model,
+    )
+
+
+# ------------------------------------------------------------------------------------ immutable
+def test_the_problem_is_immutable(pleter):
+    with pytest.raises(ValidationError):
+        pleter.name = "x"
+    with pytest.raises(ValidationError):
+        pleter.turn.bank_deg = 30.0
+
+
+def test_it_pickles_with_its_source(pleter):
+    """(workers receive problems pickled)"""
+    q = pickle.loads(pickle.dumps(pleter))
+    assert q == pleter and q.path == pleter.path and q.sha256 == pleter.sha256 and q.bounds == pleter.bounds
+
+
+def test_a_problem_validated_from_a_document_has_no_source(pleter):
+    q = Problem.model_validate(pleter.model_dump())
+    assert q.path == "" and q.sha256 == "" and q != pleter  # the same keys, another source
+    assert q.model_dump() == pleter.model_dump() and q.bounds == pleter.bounds
+
+
+# ------------------------------------------------------------------------------------ updated
+def test_updated_sets_keys_and_keeps_the_source(pleter):
+    q = pleter.updated({"fuel.constraint": "off", "turn.bank_deg": 30.0})
+    assert (q.fuel.constraint, q.turn.bank_deg) == ("off", 30.0) and pleter.fuel.constraint == "hard"
+    assert (q.path, q.sha256) == (pleter.path, pleter.sha256)
+    assert q.changes_from(pleter) == {"fuel.constraint": "off", "turn.bank_deg": 30.0}
+
+
+def test_updated_recomputes_what_is_derived(pleter):
+    q = pleter.updated({"start.time_utc": "18:30:00", "parameters.fl.free": True})
+    assert q.start.time_s == 18 * 3600 + 30 * 60 and q.bounds["fl"] == Bound(300.0, 450.0, True, None)
+    r = pleter.updated({"parameters.fl": {"lower": 300.0, "upper": 450.0}})  # a bound given whole
+    assert r.bounds["fl"] == Bound(300.0, 450.0, True, None)
+
+
+@pytest.mark.parametrize(
+    "changes, key, fault",
+    [
+        ({"turn.bank_deg": 90.0}, "turn.bank_deg", "outside"),
+        ({"fuel.constraint": "maybe"}, "fuel.constraint", "is not one of"),
+        ({"turn.bank_rad": 0.4}, "turn.bank_rad", "wrong unit"),
+        ({"parameters.fl.free": True, "cruise.fl": 460.0}, "cruise.fl", "outside parameters.fl"),
+        ({"parameters.cas_kt.free": True}, "parameters.cas_kt.lower", "missing"),
+    ],
+)
+def test_an_update_is_checked_as_a_file_is(pleter, changes, key, fault):
+    with pytest.raises(ProblemFileError) as exc:
+        pleter.updated(changes)
+    assert exc.value.key == key and fault in str(exc.value) and "\n" not in str(exc.value)
+    assert "in an update of the problem" in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {},
+        {"name": "other", "glide.locus_turn_rates_deg_s": [0.0]},
+        {"parameters.mach": {"lower": 0.7, "upper": 0.9, "start": 0.82}, "cruise.fl": 400.0},
+        {"search.wide": {"ttt_min": {"lower": 0.0, "upper": 20.0, "step": 10.0}}},  # a box added
+        {"sweep.cluster_tol.fl": 5.0, "solver.max_iter": 50, "weather.method": "smooth"},
+    ],
+)
+def test_changes_from_and_updated_are_inverses(pleter, changes):
+    q = pleter.updated(changes)
+    assert pleter.updated(q.changes_from(pleter)) == q
+    assert set(q.changes_from(pleter)) <= {*changes, "search"}
+
+
+def test_changes_from_gives_a_removed_box_whole(pleter):
+    q = Problem.model_validate({**pleter.model_dump(), "search": {}, "sweep": {}}, context=None)
+    changes = q.changes_from(pleter)
+    assert changes["search"] == {} and pleter.updated(changes).model_dump() == q.model_dump()
