@@ -388,3 +388,125 @@ def test_missing_column_and_empty_file(tmp_path: Path) -> None:
     empty.write_text("# only a comment\n", encoding="utf-8")
     with pytest.raises(DataFileError, match="no header line"):
         load_handshakes(empty)
+
+
+# --- the row model: plausible ranges, what else is refused, what is accepted
+
+RANGE_FAULTS = [
+    ("arc3", "bto_us", "-100", "-100 is outside [0, 50000]"),  # ended as epsilon 32 752 km before
+    ("arc3", "bto_us", "1e300", "1e+300 is outside [0, 50000]"),  # ended as an IPOPT failure
+    ("arc3", "bto_raw_us", "-1", "-1 is outside [0, 100000]"),
+    ("arc3", "bfo_hz", "1e6", "1e+06 is outside [-5000, 5000]"),
+    ("arc3", "sigma_bto_us", "1e-300", "1e-300 is outside [1, 10000]"),  # ended as an IPOPT failure
+    ("arc3", "sigma_bto_us", "0", "0 is outside [1, 10000]"),
+    ("arc3", "sigma_bfo_hz", "-7", "-7 is outside [0.1, 1000]"),
+    ("arc3", "sigma_bfo_hz", "5e5", "500000 is outside [0.1, 1000]"),
+    ("arc3", "bfo_hz", "nan", "not a finite number: 'nan'"),
+    ("arc3", "channel_unit", "-1", "-1 is below 0"),
+]
+
+
+@pytest.mark.parametrize(
+    ("name", "column", "value", "fault"), RANGE_FAULTS, ids=[f"{r[1]}={r[2]}" for r in RANGE_FAULTS]
+)
+def test_values_outside_their_plausible_range(tmp_path: Path, name: str, column: str, value: str, fault: str) -> None:
+    path, line = _edited_copy(tmp_path, name, column, value)
+    with pytest.raises(DataFileError) as info:
+        load_handshakes(path)
+    _assert_one_line(info.value, path, f"line {line}: column {column}: ", fault)
+
+
+def test_the_bto_range_holds_every_aircraft_the_satellite_sees() -> None:
+    """[0, 50 000] us is wider than the BTOs of the BTO model for an aircraft anywhere in view, sea level to
+    50 000 ft, over the ephemeris's span (independent of the table: the model's geometry)."""
+    from mh370nlp.inputs.handshake_row import RANGES
+    from mh370nlp.models.bto import bto_us_geodetic
+    from mh370nlp.models.geodesy import geodetic_to_ecef
+    from mh370nlp.models.satellite import ephemeris
+
+    eph = ephemeris("table4")
+    lat, lon = (a.ravel() for a in np.meshgrid(np.arange(-90.0, 90.5, 2.0), np.arange(-180.0, 180.0, 2.0)))
+    lo, hi = np.inf, -np.inf
+    for t in np.linspace(eph.t_min_s, eph.t_max_s, 5):
+        sat = np.asarray(eph.position(t)).reshape(3)
+        for h in (0.0, 15240.0):
+            p = np.stack(geodetic_to_ecef(lat, lon, h), axis=-1)
+            seen = np.einsum("ij,ij->i", sat - p, p) >= 0.0  # the satellite above the horizon
+            b = bto_us_geodetic(t, lat[seen], lon[seen], h)
+            lo, hi = min(lo, b.min()), max(hi, b.max())
+    limits, _ = RANGES["bto_us"]
+    assert limits["ge"] < lo < 5000.0 and 40000.0 < hi < limits["le"]
+
+
+def test_every_shipped_value_is_inside_its_range(table: HandshakeTable) -> None:
+    from mh370nlp.inputs.handshake_row import RANGES
+
+    for column, (limits, _) in RANGES.items():
+        values = getattr(table, column)
+        values = values[np.isfinite(values)]
+        assert values.size and (values >= limits["ge"]).all() and (values <= limits["le"]).all(), column
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path: Path, table: HandshakeTable) -> None:
+    """(a spreadsheet's UTF-8 CSV begins with one; it was read as part of the first column's name)"""
+    path = tmp_path / "bom.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + default_handshakes_path().read_bytes())
+    assert load_handshakes(path) == table
+    noncomment = tmp_path / "bom-header.csv"
+    lines = [s for s in _data_lines(default_handshakes_path()) if not s.startswith("#")]
+    noncomment.write_bytes(b"\xef\xbb\xbf" + "\n".join(lines).encode())  # the mark right before the header
+    assert load_handshakes(noncomment) == table
+
+
+def _returns_within(seconds: float, fn):
+    """``fn()``'s exception or value, failing the test if it does not come back within ``seconds``."""
+    import threading
+
+    out: list = []
+
+    def run():
+        try:
+            out.append(fn())
+        except Exception as exc:  # noqa: BLE001 - handed back to the test
+            out.append(exc)
+
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    t.join(seconds)
+    assert out, f"no answer within {seconds} s (a hang)"
+    return out[0]
+
+
+def test_a_fifo_or_a_device_is_refused_at_once(tmp_path: Path) -> None:
+    import os
+
+    fifo = tmp_path / "fifo.csv"
+    os.mkfifo(fifo)
+    err = _returns_within(10.0, lambda: load_handshakes(fifo))
+    assert isinstance(err, DataFileError) and str(err) == f"{fifo}: is a FIFO (a named pipe), not a regular file"
+    err = _returns_within(10.0, lambda: load_handshakes("/dev/zero"))
+    assert isinstance(err, DataFileError) and str(err) == "/dev/zero: is a device, not a regular file"
+
+
+def test_not_utf8_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "latin1.csv"
+    path.write_bytes(default_handshakes_path().read_bytes().replace(b"Ashton", "\xc5shton".encode("latin-1")))
+    with pytest.raises(DataFileError) as info:
+        load_handshakes(path)
+    _assert_one_line(info.value, path, "not UTF-8 text")
+
+
+def test_the_row_model_parses_cells_and_names_the_column() -> None:
+    from pydantic import ValidationError
+
+    from mh370nlp.inputs.handshake_row import HandshakeRow
+
+    lines = [s for s in _data_lines(default_handshakes_path()) if not s.startswith("#")]
+    header = lines[0].split(",")
+    cells = dict(zip(header, next(csv.reader([lines[9]])), strict=True))  # arc2
+    h = HandshakeRow.model_validate(cells).handshake
+    assert (h.name, h.time_utc, h.bto_us, h.arc, h.use_bfo) == ("arc2", "2014-03-07T19:41:02.906Z", 11500.0, 2, True)
+    with pytest.raises(ValidationError) as info:
+        HandshakeRow.model_validate({**cells, "use_bto": "false"})
+    err = info.value.errors()[0]
+    assert err["ctx"]["key"] == "arc" and "exactly where use_bto is true" in err["ctx"]["fault"]

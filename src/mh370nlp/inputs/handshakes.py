@@ -15,20 +15,24 @@ import csv
 import math
 import re
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import overload
 
 import numpy as np
+from pydantic import ValidationError
 
 from ..core.errors import DataFileError, Mh370Error
-from ..core.timebase import format_utc, parse_utc
+from ..core.timebase import parse_utc
+from .fields import FAULT, fault_parts
+from .files import InputFileFault, read_input
+from .handshake_row import CHANNELS, COLUMNS, Handshake, HandshakeRow
 
 __all__ = [
     "BFO_ONLY_TIMES_UTC",
     "CHANNELS",
+    "COLUMNS",
     "Handshake",
     "HandshakeTable",
     "SelectionError",
@@ -36,91 +40,14 @@ __all__ = [
     "load_handshakes",
 ]
 
-CHANNELS: tuple[str, ...] = ("R1200", "R600", "C")
-"""Channel kinds: R-channel at 1200 or 600 bit/s (these carry a BTO), and the C (voice) channel (BFO only)."""
-
 BFO_ONLY_TIMES_UTC: tuple[str, ...] = ("19:41", "20:41", "21:41", "22:41", "23:14", "00:11")
 """Nominal times of the six BFOs of the BFO-only latitude method (Tas 2015; METHOD.md section 8)."""
 
 _BFO_ONLY_TOLERANCE_S = 120.0  # a usable BFO within this of each nominal time stands for it, s
 
-COLUMNS: tuple[str, ...] = (
-    "name",
-    "time_utc",
-    "channel",
-    "channel_name",
-    "channel_unit",
-    "message",
-    "bto_raw_us",
-    "bto_us",
-    "bto_correction",
-    "bfo_hz",
-    "sigma_bto_us",
-    "sigma_bfo_hz",
-    "arc",
-    "defines_arc",
-    "use_bto",
-    "use_bfo",
-    "n_bursts",
-    "note",
-)
-"""Columns a handshake file must have (any order; extra columns are ignored)."""
-
 
 class SelectionError(Mh370Error, ValueError):
     """A selection spec that :meth:`HandshakeTable.select` does not understand, or that matches nothing."""
-
-
-@dataclass(frozen=True, slots=True)
-class Handshake:
-    """One observation: a single R- or C-channel burst, or the mean BFO of a voice call.
-
-    Attributes:
-        name: short unique id (``arc2``, ``1825a``, ``call2314``, ...).
-        time_s: burst time, s after 2014-03-07T00:00:00Z.
-        time_utc: the same time as ISO 8601 UTC to the millisecond (``2014-03-08T00:19:29.416Z``).
-        channel: ``"R1200"``, ``"R600"`` or ``"C"``.
-        channel_name: channel name as logged (``IOR-R600-0-36E1``).
-        channel_unit: GES channel unit id as logged.
-        message: SU type text as logged.
-        bto_raw_us: BTO as logged, us; ``None`` on the C channel.
-        bto_us: BTO after correction, us, as the models use it; ``None`` where absent or unusable.
-        bto_correction: what was done to the raw BTO, and why.
-        bfo_hz: BFO, Hz (for a call, the mean of its bursts).
-        sigma_bto_us: 1-sigma BTO noise, us; ``None`` where ``bto_us`` is ``None``.
-        sigma_bfo_hz: 1-sigma BFO noise, Hz.
-        arc: BTO arc number 1..7 the burst lies on; ``None`` where the BTO is not used.
-        defines_arc: this burst stands for its arc (one per arc).
-        use_bto: the BTO is usable.
-        use_bfo: the BFO is usable.
-        n_bursts: number of bursts behind the row (1, or the count averaged into a call mean).
-        note: free text.
-    """
-
-    name: str
-    time_s: float
-    time_utc: str
-    channel: str
-    channel_name: str
-    channel_unit: int
-    message: str
-    bto_raw_us: float | None
-    bto_us: float | None
-    bto_correction: str
-    bfo_hz: float
-    sigma_bto_us: float | None
-    sigma_bfo_hz: float
-    arc: int | None
-    defines_arc: bool
-    use_bto: bool
-    use_bfo: bool
-    n_bursts: int
-    note: str
-
-    @property
-    def clock(self) -> str:
-        """``HH:MM:SS.fff`` UTC clock time."""
-        return self.time_utc[11:23]
 
 
 def _fmt(value: float | None, digits: int = 0) -> str:
@@ -398,138 +325,25 @@ def _parse_arc_numbers(text: str, spec: str) -> list[int]:
 
 # --- loading
 
-_TRUE = frozenset({"true", "yes", "1"})
-_FALSE = frozenset({"false", "no", "0"})
-
 
 def default_handshakes_path() -> Path:
     """Path of the packaged table ``mh370nlp/data/handshakes.csv``."""
     return Path(str(resources.files("mh370nlp").joinpath("data", "handshakes.csv")))
 
 
-class _RowParser:
-    """Parse one data row's fields; every fault is a DataFileError naming the file, line and column."""
-
-    def __init__(self, path: str, line: int, values: dict[str, str]):
-        self.path, self.line, self.values = path, line, values
-
-    def fail(self, column: str, fault: str) -> DataFileError:
-        return DataFileError(self.path, f"line {self.line}: column {column}: {fault}")
-
-    def text(self, column: str, *, required: bool = True) -> str:
-        v = self.values[column].strip()
-        if required and not v:
-            raise self.fail(column, "empty")
-        return v
-
-    def optional_number(self, column: str) -> float | None:
-        v = self.values[column].strip()
-        if not v:
-            return None
-        try:
-            x = float(v)
-        except ValueError:
-            raise self.fail(column, f"not a number: {v!r}") from None
-        if not math.isfinite(x):
-            raise self.fail(column, f"not a finite number: {v!r}")
-        return x
-
-    def number(self, column: str) -> float:
-        x = self.optional_number(column)
-        if x is None:
-            raise self.fail(column, "empty, a number is required")
-        return x
-
-    def optional_integer(self, column: str, *, minimum: int = 0) -> int | None:
-        v = self.values[column].strip()
-        if not v:
-            return None
-        try:
-            n = int(v)
-        except ValueError:
-            raise self.fail(column, f"not an integer: {v!r}") from None
-        if n < minimum:
-            raise self.fail(column, f"{n} is below {minimum}")
-        return n
-
-    def integer(self, column: str, *, minimum: int = 0) -> int:
-        n = self.optional_integer(column, minimum=minimum)
-        if n is None:
-            raise self.fail(column, "empty, an integer is required")
-        return n
-
-    def boolean(self, column: str) -> bool:
-        v = self.values[column].strip().lower()
-        if v in _TRUE:
-            return True
-        if v in _FALSE:
-            return False
-        raise self.fail(column, f"not true/false: {self.values[column]!r}")
-
-
-def _parse_row(p: _RowParser) -> Handshake:
-    """One Handshake from one row, with the cross-column checks."""
-    name = p.text("name")
-    if any(c in name for c in ", \t"):
-        raise p.fail("name", f"{name!r} may not contain commas or spaces")
-    time_text = p.text("time_utc")
-    try:
-        time_s = parse_utc(time_text)
-    except ValueError as exc:
-        raise p.fail("time_utc", str(exc)) from None
-    channel = p.text("channel")
-    if channel not in CHANNELS:
-        raise p.fail("channel", f"{channel!r} is not one of {', '.join(CHANNELS)}")
-    h = Handshake(
-        name=name,
-        time_s=time_s,
-        time_utc=format_utc(time_s),
-        channel=channel,
-        channel_name=p.text("channel_name"),
-        channel_unit=p.integer("channel_unit"),
-        message=p.text("message"),
-        bto_raw_us=p.optional_number("bto_raw_us"),
-        bto_us=p.optional_number("bto_us"),
-        bto_correction=p.text("bto_correction", required=False),
-        bfo_hz=p.number("bfo_hz"),
-        sigma_bto_us=p.optional_number("sigma_bto_us"),
-        sigma_bfo_hz=p.number("sigma_bfo_hz"),
-        arc=p.optional_integer("arc", minimum=1),
-        defines_arc=p.boolean("defines_arc"),
-        use_bto=p.boolean("use_bto"),
-        use_bfo=p.boolean("use_bfo"),
-        n_bursts=p.integer("n_bursts", minimum=1),
-        note=p.text("note", required=False),
-    )
-    if h.sigma_bfo_hz <= 0:
-        raise p.fail("sigma_bfo_hz", f"must be positive, got {h.sigma_bfo_hz:g}")
-    if h.channel == "C" and (h.bto_raw_us is not None or h.bto_us is not None):
-        raise p.fail("bto_us", "the C channel has no BTO")
-    if h.bto_us is not None and h.bto_raw_us is None:
-        raise p.fail("bto_raw_us", "empty, but bto_us is given")
-    if (h.bto_us is None) != (h.sigma_bto_us is None):
-        raise p.fail("sigma_bto_us", "must be given exactly where bto_us is given")
-    if h.sigma_bto_us is not None and h.sigma_bto_us <= 0:
-        raise p.fail("sigma_bto_us", f"must be positive, got {h.sigma_bto_us:g}")
-    if h.use_bto and h.bto_us is None:
-        raise p.fail("use_bto", "true, but bto_us is empty")
-    if (h.arc is not None) != h.use_bto:
-        raise p.fail("arc", "must be given exactly where use_bto is true")
-    if h.defines_arc and h.arc is None:
-        raise p.fail("defines_arc", "true, but arc is empty")
-    return h
-
-
 def load_handshakes(path: str | Path | None = None) -> HandshakeTable:
     """Read a handshake table (default: the packaged ``mh370nlp/data/handshakes.csv``).
 
-    The file is CSV with the columns :data:`COLUMNS` under a header line; lines starting with ``#``
-    and blank lines are comments.  Times are ISO 8601 UTC or ``HH:MM:SS.fff`` clock times of the
-    night; BTO in us, BFO in Hz.  Records come back sorted by time.
+    The file is CSV (UTF-8; a leading byte-order mark is accepted) with the columns :data:`COLUMNS` under a
+    header line; lines starting with ``#`` and blank lines are comments.  Times are ISO 8601 UTC or
+    ``HH:MM:SS.fff`` clock times of the night; BTO in us, BFO in Hz, each within its plausible range
+    (:data:`~mh370nlp.inputs.handshake_row.RANGES`).  Each row is parsed by
+    :class:`~mh370nlp.inputs.handshake_row.HandshakeRow`.  Records come back sorted by time.
 
-    Raises :class:`~mh370nlp.errors.DataFileError`, one line ``"<path>: line N: column X: fault"``,
-    for a missing or unreadable file, a missing column, a malformed row or number, a duplicate name,
-    inconsistent columns, or a second record defining the same arc.
+    Raises :class:`~mh370nlp.errors.DataFileError`, one line ``"<path>: line N: column X: fault"``, for a
+    missing or unreadable file (or one that is not a regular file: a FIFO, a device), a missing column, a
+    malformed row or number, a value out of range, a duplicate name, inconsistent columns, or a second record
+    defining the same arc.
     """
     if path is None:
         return _load_default()
@@ -541,15 +355,43 @@ def _load_default() -> HandshakeTable:
     return _load(default_handshakes_path())
 
 
+def _read_text(path: Path) -> str:
+    try:
+        raw = read_input(path)
+    except InputFileFault as exc:
+        raise DataFileError(path, exc.fault) from None
+    try:
+        return raw.decode("utf-8-sig")  # a leading byte-order mark (as spreadsheets write it) is accepted
+    except UnicodeDecodeError as exc:
+        raise DataFileError(path, f"not UTF-8 text (byte {exc.start}): not a handshake table") from None
+
+
+def _header(shown: str, lineno: int, cells: list[str]) -> list[str]:
+    header = [c.strip() for c in cells]
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise DataFileError(shown, f"line {lineno}: header: missing column(s) {', '.join(missing)}")
+    dup = sorted({c for c in header if header.count(c) > 1})
+    if dup:
+        raise DataFileError(shown, f"line {lineno}: header: repeated column(s) {', '.join(dup)}")
+    return header
+
+
+def _row(shown: str, lineno: int, cells: dict[str, str]) -> Handshake:
+    """The record of one data row; a fault is one line naming the file, the line and the column."""
+    try:
+        return HandshakeRow.model_validate(cells).handshake
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        parts = fault_parts(err)
+        column = str(parts[0]) if parts else "(row)"
+        text = err["ctx"]["fault"] if err["type"] == FAULT else " ".join(str(err["msg"]).split())
+        raise DataFileError(shown, f"line {lineno}: column {column}: {text}") from None
+
+
 def _load(path: Path) -> HandshakeTable:
     shown = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DataFileError(shown, "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(shown, f"cannot read: {exc}") from None
-
+    text = _read_text(path)
     header: list[str] | None = None
     header_line = 0
     rows: list[Handshake] = []
@@ -563,25 +405,20 @@ def _load(path: Path) -> HandshakeTable:
         except csv.Error as exc:
             raise DataFileError(shown, f"line {lineno}: malformed CSV: {exc}") from None
         if header is None:
-            header = [c.strip() for c in cells]
-            header_line = lineno
-            missing = [c for c in COLUMNS if c not in header]
-            if missing:
-                raise DataFileError(shown, f"line {lineno}: header: missing column(s) {', '.join(missing)}")
-            dup = sorted({c for c in header if header.count(c) > 1})
-            if dup:
-                raise DataFileError(shown, f"line {lineno}: header: repeated column(s) {', '.join(dup)}")
+            header, header_line = _header(shown, lineno, cells), lineno
             continue
         if len(cells) != len(header):
             raise DataFileError(shown, f"line {lineno}: expected {len(header)} fields, found {len(cells)}")
-        p = _RowParser(shown, lineno, dict(zip(header, cells, strict=True)))
-        h = _parse_row(p)
+        h = _row(shown, lineno, dict(zip(header, cells, strict=True)))
+        at = f"line {lineno}: column"
         if h.name in first_line:
-            raise p.fail("name", f"duplicate name {h.name!r} (first on line {first_line[h.name]})")
+            raise DataFileError(shown, f"{at} name: duplicate name {h.name!r} (first on line {first_line[h.name]})")
         first_line[h.name] = lineno
         if h.defines_arc and h.arc is not None:
             if h.arc in arc_line:
-                raise p.fail("defines_arc", f"arc {h.arc} is already defined on line {arc_line[h.arc]}")
+                raise DataFileError(
+                    shown, f"{at} defines_arc: arc {h.arc} is already defined on line {arc_line[h.arc]}"
+                )
             arc_line[h.arc] = lineno
         rows.append(h)
     if header is None:
