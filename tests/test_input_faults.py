@@ -163,8 +163,10 @@ ROWS += [
     ("pleter2016", "parameters.mach.start", 1.2, "outside (0, 1)"),
     ("pleter2016", "search.refined.mach.upper", 1.0, "outside (0, 1)"),
     ("pleter2016", "sweep.starts.refined.mach.lower", 0.0, "outside (0, 1)"),
-    ("pleter2016", "turn.bank_deg", 90.0, "outside (0, 60)"),
-    ("pleter2016", "turn.bank_deg", 0.0, "outside (0, 60)"),
+    ("pleter2016", "turn.bank_deg", 90.0, "outside [5, 60)"),
+    ("pleter2016", "turn.bank_deg", 0.0, "outside [5, 60)"),
+    ("pleter2016", "turn.bank_deg", 0.01, "outside [5, 60)"),  # a turn never flown, reported as TK 190.1 before
+    ("pleter2016", "turn.bank_deg", 5e-324, "outside [5, 60)"),
     ("pleter2016", "cruise.fl", 501.0, "outside [0, 500]"),
     ("pleter2016", "parameters.fl.upper", 510.0, "outside [0, 500]"),
     ("pleter2016", "search.refined.fl.upper", 600.0, "outside [0, 500]"),

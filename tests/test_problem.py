@@ -117,3 +117,24 @@ def test_toml_syntax_error(tmp_path):
     bad.write_text("name = \n")
     with pytest.raises(ProblemFileError, match="not valid TOML"):
         load_problem(bad)
+
+
+def test_the_least_bank_flies_the_largest_turn_within_the_hour_between_handshakes():
+    """turn.bank_deg >= 5: a 180 deg turn at the highest TAS a file admits ends well before the next handshake
+    (the arcs are an hour apart); the 0.01 deg a file could give before never ends in the flight's six hours."""
+    import math
+
+    from mh370nlp.core.constants import G0_M_S2, KT_M_S
+    from mh370nlp.inputs.parameters import PARAMETERS
+    from mh370nlp.inputs.sections import Turn
+
+    least = Turn.model_fields["bank_deg"].metadata
+    lower = next(m.ge for m in least if getattr(m, "ge", None) is not None)
+    tas_m_s = PARAMETERS["tas_kt"][2]["le"] * KT_M_S
+
+    def turn_min(bank_deg: float) -> float:
+        omega_deg_s = math.degrees(G0_M_S2 * math.tan(math.radians(bank_deg)) / tas_m_s)
+        return 180.0 / omega_deg_s / 60.0
+
+    assert lower == 5.0 and turn_min(lower) == pytest.approx(22.0, abs=0.1) and turn_min(lower) < 30.0
+    assert turn_min(0.01) / 60.0 == pytest.approx(184.0, abs=1.0)

@@ -32,7 +32,14 @@ class Start(Table):
 class Turn(Table):
     """[turn]: the coordinated turn onto the track tk_deg."""
 
-    bank_deg: number("deg", "bank angle; turn rate g tan(bank) / TAS", gt=0.0, lt=60.0) = 25.0
+    bank_deg: number(
+        "deg",
+        "bank angle; turn rate g tan(bank) / TAS. At least 5 deg: the largest turn (180 deg at 700 kt, the "
+        "highest TAS a file admits) then takes 22 min, well inside the hour between handshakes, so that the turn is "
+        "flown and TK is the track of the cruise (at 0.01 deg it would take 184 h: TK a track never flown)",
+        ge=5.0,
+        lt=60.0,
+    ) = 25.0
     roll_in_s: number("s", "smoothing of the turn's start (logistic width)", gt=0.0, le=600.0) = 10.0
     roll_out_deg: number("deg", "smoothing of the roll-out onto the track (tanh width)", gt=0.0, le=90.0) = 10.0
 
