@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -313,17 +316,59 @@ def test_problem_file_itself_is_bad(tmp_path, capsys, kind, content, fault):
     assert not out.exists()
 
 
+def _special(tmp_path: Path, kind: str) -> Path:
+    """A FIFO (it would block a reader forever) or a device (it never ends)."""
+    if kind == "device":
+        return Path("/dev/zero")
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    return fifo
+
+
+SPECIAL = [("fifo", "is a FIFO (a named pipe), not a regular file"), ("device", "is a device, not a regular file")]
+
+
+@pytest.mark.parametrize("kind, fault", SPECIAL)
+def test_a_problem_file_that_is_no_regular_file_is_refused_before_it_is_read(tmp_path, kind, fault):
+    path = _special(tmp_path, kind)
+    out = tmp_path / "solution.json"
+    r = subprocess.run(
+        [sys.executable, "-m", "mh370nlp", "solve", str(path), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,  # a hang is a failure, not a stuck suite
+    )
+    assert r.returncode == 2 and r.stderr.strip() == f"mh370nlp: error: {path}: {fault}", r.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("kind, fault", SPECIAL)
+def test_a_base_or_a_handshake_table_that_is_no_regular_file_is_refused(tmp_path, capsys, kind, fault):
+    special = _special(tmp_path, kind)
+    child = tmp_path / "child.toml"
+    child.write_text(f'extends = "{special}"\nname = "x"\n')
+    rc, err = run_cli(["solve", str(child)], capsys)
+    assert_one_line_error(rc, err, f"mh370nlp: error: extends: {special}: ", fault, f"({child})")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(dump_toml(set_key(problem_doc(), "observations.handshakes", str(special))))
+    rc, err = run_cli(["solve", str(bad)], capsys)
+    assert_one_line_error(rc, err, f"mh370nlp: error: observations.handshakes: {special}: ", fault, f"({bad})")
+
+
 def _weather_target(tmp_path: Path, kind: str) -> Path:
     target = tmp_path / "wx.nc"
     if kind == "directory":
         target.mkdir()
     elif kind == "empty":
         target.write_bytes(b"")
+    elif kind == "fifo":
+        os.mkfifo(target)
     return target
 
 
 @pytest.mark.parametrize(
-    "kind, fault", [("directory", "is a directory"), ("empty", "is empty"), ("missing", "no such file")]
+    "kind, fault",
+    [("directory", "is a directory"), ("empty", "is empty"), ("missing", "no such file"), ("fifo", "is a FIFO")],
 )
 def test_weather_path_fault_names_weather_path(tmp_path, capsys, monkeypatch, kind, fault):
     monkeypatch.delenv("MH370NLP_WEATHER", raising=False)
@@ -336,7 +381,7 @@ def test_weather_path_fault_names_weather_path(tmp_path, capsys, monkeypatch, ki
     assert not out.exists()
 
 
-@pytest.mark.parametrize("kind, fault", [("directory", "is a directory"), ("empty", "is empty")])
+@pytest.mark.parametrize("kind, fault", [("directory", "is a directory"), ("empty", "is empty"), ("fifo", "is a FIFO")])
 def test_weather_option_fault_names_the_option(tmp_path, capsys, kind, fault):
     target = _weather_target(tmp_path, kind)
     out = tmp_path / "solution.json"

@@ -150,7 +150,9 @@ def reference_markdown() -> str:
         "step does not divide its range or whose values leave the bounds, or a time outside the ephemeris is "
         "refused with one line `mh370nlp: error: <key>: <fault> (<file>)` and exit status 2, and nothing is "
         "written. The JSON Schema `mh370nlp/inputs/schemas/problem.schema.json` ships in the package, generated "
-        "from the same model (`mh370nlp.inputs.model`). Paths are relative to the file that states them.",
+        "from the same model (`mh370nlp.inputs.model`). Paths are relative to the file that states them. The "
+        "problem file, the bases it extends, the handshake table and the weather file must be regular files: a "
+        "FIFO or a device (`/dev/zero`) is refused with one line before anything reads it.",
         "",
         MERGE_RULES.replace('extends = "../pleter2016.toml"', '`extends = "../pleter2016.toml"`')
         + " For example, the paper's hypothesis at FL350:",
