@@ -171,6 +171,8 @@ ROWS += [
     ("pleter2016", "turn.bank_deg", 0.01, "outside [5, 60)"),  # a turn never flown, reported as TK 190.1 before
     ("pleter2016", "turn.bank_deg", 5e-324, "outside [5, 60)"),
     ("pleter2016", "cruise.fl", 501.0, "outside [0, 500]"),
+    # held fixed (free = false) or free, cruise.fl is where the solve starts: blamed on --start before
+    ("pleter2016", "cruise.fl", 460.0, "460 outside parameters.fl [300, 450]"),
     ("pleter2016", "parameters.fl.upper", 510.0, "outside [0, 500]"),
     ("pleter2016", "search.refined.fl.upper", 600.0, "outside [0, 500]"),
     ("pleter2016", "start.lat_deg", 90.5, "outside [-90, 90]"),
@@ -451,3 +453,37 @@ def test_option_fault_is_one_line_exit_2(tmp_path, capsys, argv, option, fault):
     rc, err = run_cli(argv, capsys)
     assert_one_line_error(rc, err, f"mh370nlp: error: {option}: ", fault)
     assert not out.exists()
+
+
+def test_a_start_the_option_does_not_give_is_a_fault_of_the_file():
+    """A start value the problem gives (cruise.fl, a bound's start, the waypoint) outside its bounds names the
+    problem's key, not --start (which was not given)."""
+    from dataclasses import replace
+
+    from mh370nlp.core.errors import ProblemFileError
+    from mh370nlp.inputs.problem import Bound
+    from mh370nlp.inputs.start import parse_start
+
+    p = load_problem(PROBLEMS / "pleter2016.toml")
+    cases = [
+        (replace(p, fl=460.0), "cruise.fl", "460 outside the bounds of fl [300, 450]"),
+        (replace(p, bounds={**p.bounds, "tk_deg": Bound(150.0, 291.0, True, 300.0)}), "parameters.tk_deg.start", "300"),
+    ]
+    for problem, key, fault in cases:
+        with pytest.raises(ProblemFileError) as exc:
+            parse_start(None, problem)
+        assert exc.value.key == key and fault in str(exc.value) and exc.value.path == problem.path
+        with pytest.raises(ProblemFileError):
+            parse_start("ttt=10", problem)  # another parameter given: the default is still the file's
+    with pytest.raises(Exception, match="--start: fl=460 outside its bounds"):
+        parse_start("fl=460", p)
+
+
+def test_a_free_waypoint_starts_inside_its_bounds(tmp_path, capsys):
+    doc = problem_doc("pleter2016")
+    doc["cruise"] |= {"navigation": "great-circle", "waypoint": {"lat_deg": -45.0, "lon_deg": 120.0}}
+    doc["parameters"]["wp_lon_deg"] = {"lower": 60.0, "upper": 110.0}
+    bad = tmp_path / "bad.toml"
+    bad.write_text(dump_toml(doc))
+    rc, err = run_cli(["solve", str(bad)], capsys)
+    assert_one_line_error(rc, err, "mh370nlp: error: cruise.waypoint.lon_deg: ", "120 outside parameters.wp_lon_deg")

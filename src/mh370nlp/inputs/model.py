@@ -289,9 +289,10 @@ class Problem(Table):
         self._check_speed_keys()
         self._check_modes()
         bounds = self.parameter_bounds()
-        lo, hi, free = bounds["fl"]
-        if free and not lo <= self.cruise.fl <= hi:
+        lo, hi, _ = bounds["fl"]  # free or held, cruise.fl is the level the solve starts at (or holds)
+        if not lo <= self.cruise.fl <= hi:
             raise fault(f"{self.cruise.fl:g} outside parameters.fl [{lo:g}, {hi:g}]", "cruise.fl")
+        self._check_waypoint()
         for box, axes in self.search.items():
             _axes_within(axes, bounds, f"search.{box}", "[parameters]")
         sweep_bounds = dict(bounds)
@@ -329,6 +330,13 @@ class Problem(Table):
                     f"{spacing:g} is not a multiple of the step {a.step:g} of search.{box}.{k}",
                     f"sweep.screen_steps.{k}",
                 )
+
+    def _check_waypoint(self) -> None:
+        """A free waypoint starts at cruise.waypoint: inside the bounds of its coordinates."""
+        for k in ("wp_lat_deg", "wp_lon_deg"):
+            b, wp = getattr(self.parameters, k), self.cruise.waypoint
+            if b is not None and wp is not None and not b.lower <= (v := getattr(wp, k[3:])) <= b.upper:
+                raise fault(f"{v:g} outside parameters.{k} [{b.lower:g}, {b.upper:g}]", f"cruise.waypoint.{k[3:]}")
 
     def _check_times(self) -> None:
         t0 = parse_utc(self.start.time_utc)
