@@ -177,3 +177,30 @@ def test_changes_from_gives_a_removed_box_whole(pleter):
     q = Problem.model_validate({**pleter.model_dump(), "search": {}, "sweep": {}}, context=None)
     changes = q.changes_from(pleter)
     assert changes["search"] == {} and pleter.updated(changes).model_dump() == q.model_dump()
+
+
+# ------------------------------------------------------------------------------------ longitudes
+@pytest.mark.parametrize(
+    "lon, taken", [(-263.446111111, 96.553888889), (276.55, -83.45), (-180.0, 180.0), (360.0, 0.0)]
+)
+def test_longitudes_are_taken_in_one_convention(pleter, lon, taken):
+    """start.lon_deg and the waypoint's are in (-180, 180]: a start written in the other convention is the same
+    start (before, -263.45 met the weather grid clamped and gave another epsilon)."""
+    q = pleter.updated({"start.lon_deg": lon})
+    assert q.start.lon_deg == taken
+    if lon == -263.446111111:
+        assert q.model_dump() == pleter.model_dump() and q == pleter
+    w = Problem.load(WAYPOINT).updated({"cruise.waypoint.lon_deg": -274.0})
+    assert w.cruise.waypoint.lon_deg == 86.0 and w.bounds["wp_lon_deg"].start == 86.0
+
+
+def test_a_free_waypoint_longitude_lives_in_the_window_of_its_bounds():
+    p = Problem.load(WAYPOINT)
+    west = p.updated({"parameters.wp_lon_deg": {"lower": -300.0, "upper": -250.0}})  # 60-110 E, a turn back
+    assert west.cruise.waypoint.lon_deg == 86.0 and west.bounds["wp_lon_deg"] == Bound(-300.0, -250.0, True, -274.0)
+    dateline = p.updated({"cruise.waypoint.lon_deg": 185.0, "parameters.wp_lon_deg": {"lower": 170.0, "upper": 190.0}})
+    assert dateline.cruise.waypoint.lon_deg == -175.0 and dateline.bounds["wp_lon_deg"].start == 185.0
+    with pytest.raises(
+        ProblemFileError, match=r"cruise.waypoint.lon_deg: 120 outside parameters.wp_lon_deg \[60, 110\]"
+    ):
+        p.updated({"cruise.waypoint.lon_deg": 120.0})

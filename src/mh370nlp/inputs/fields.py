@@ -113,6 +113,27 @@ def number(unit: str, description: str, **limits: float) -> Any:
     return Annotated[float, Field(description=f"{description} [{unit}]", **limits), _in_range(limits)]
 
 
+def lon_180(lon_deg: float) -> float:
+    """A longitude in the one convention of loaded problems, (-180, 180]: unchanged inside it, else moved by whole
+    turns (rounded to 1e-12 deg, so that ``-263.45`` becomes exactly the ``96.55`` a file may write instead)."""
+    if -180.0 < lon_deg <= 180.0:
+        return lon_deg
+    out = round(lon_deg - 360.0 * math.floor((lon_deg + 180.0) / 360.0), 12)
+    return 180.0 if out == -180.0 else out
+
+
+def lon_in_window(lon_deg: float, lower: float, upper: float) -> float | None:
+    """``lon_deg`` moved by whole turns into ``[lower, upper]`` (a window that may cross 180), or None."""
+    out = lon_deg + 360.0 * math.ceil(round((lower - lon_deg) / 360.0, 12))
+    return round(out, 12) if out <= upper + 1e-9 else None
+
+
+def longitude(description: str) -> Any:
+    """A longitude key: east positive, given in [-360, 360] and normalised to (-180, 180] (:func:`lon_180`)."""
+    text = f"{description}, east positive; taken in (-180, 180] (-263.45 is 96.55)"
+    return Annotated[number("deg", text, ge=-360.0, le=360.0), AfterValidator(lon_180)]
+
+
 def _integral(value: Any) -> Any:
     if isinstance(value, float) and math.isfinite(value) and value == int(value):
         return int(value)  # 200.0 is 200; 10.5 stays a float and fails as a fraction

@@ -40,6 +40,8 @@ from .fields import (  # noqa: F401 - re-exported: the model's value types and f
     fault_parts,
     first_fault,
     integer,
+    lon_180,
+    lon_in_window,
     number,
     range_text,
     unknown_key,
@@ -208,6 +210,8 @@ class Problem(Table):
             b = getattr(p, key)
             if key in ("wp_lat_deg", "wp_lon_deg"):
                 v = getattr(c.waypoint, key.removeprefix("wp_"))
+                if b is not None and key == "wp_lon_deg":
+                    v = lon_in_window(v, b.lower, b.upper)  # the waypoint's longitude in its bounds' window
                 out[name] = Bound(v, v, False, v) if b is None else Bound(b.lower, b.upper, b.free, v)
             elif b is None:  # fl: held at cruise.fl
                 out[name] = Bound(c.fl, c.fl, False)
@@ -332,11 +336,19 @@ class Problem(Table):
                 )
 
     def _check_waypoint(self) -> None:
-        """A free waypoint starts at cruise.waypoint: inside the bounds of its coordinates."""
-        for k in ("wp_lat_deg", "wp_lon_deg"):
-            b, wp = getattr(self.parameters, k), self.cruise.waypoint
-            if b is not None and wp is not None and not b.lower <= (v := getattr(wp, k[3:])) <= b.upper:
-                raise fault(f"{v:g} outside parameters.{k} [{b.lower:g}, {b.upper:g}]", f"cruise.waypoint.{k[3:]}")
+        """A free waypoint starts at cruise.waypoint: inside the bounds of its coordinates (its longitude by whole
+        turns: the bounds are a window of the free longitude, which may cross 180)."""
+        wp, par = self.cruise.waypoint, self.parameters
+        if wp is None:
+            return
+        if (b := par.wp_lat_deg) is not None and not b.lower <= wp.lat_deg <= b.upper:
+            raise fault(
+                f"{wp.lat_deg:g} outside parameters.wp_lat_deg [{b.lower:g}, {b.upper:g}]", "cruise.waypoint.lat_deg"
+            )
+        if (b := par.wp_lon_deg) is not None and lon_in_window(wp.lon_deg, b.lower, b.upper) is None:
+            raise fault(
+                f"{wp.lon_deg:g} outside parameters.wp_lon_deg [{b.lower:g}, {b.upper:g}]", "cruise.waypoint.lon_deg"
+            )
 
     def _check_times(self) -> None:
         t0 = parse_utc(self.start.time_utc)

@@ -10,7 +10,7 @@ from ..core.constants import BFO_BIAS_HZ, BTO_BIAS_US, T7_S
 from ..core.timebase import format_clock, parse_utc
 from ..models.aircraft import Aircraft, FuelBookkeeping
 from ..models.satellite import EPHEMERIDES
-from .fields import DEFAULT_HESSIAN, Table, UtcTime, fault, integer, number
+from .fields import DEFAULT_HESSIAN, Table, UtcTime, fault, integer, longitude, number
 from .parameters import NAVIGATIONS, Box, SweepBounds
 
 
@@ -20,7 +20,7 @@ class Start(Table):
 
     time_utc: UtcTime
     lat_deg: number("deg", "latitude, north positive", ge=-90.0, le=90.0)
-    lon_deg: number("deg", "longitude, east positive", ge=-360.0, le=360.0)
+    lon_deg: longitude("longitude")
     track_deg: number("deg", "true track of the straight leg", ge=0.0, le=360.0)
 
     @cached_property
@@ -50,7 +50,7 @@ class Waypoint(Table):
     MERGE_WHOLE = True
 
     lat_deg: number("deg", "latitude, north positive", ge=-90.0, le=90.0)
-    lon_deg: number("deg", "longitude, east positive", ge=-360.0, le=360.0)
+    lon_deg: longitude("longitude (a free one starts in the window of its bounds parameters.wp_lon_deg)")
 
 
 class Cruise(Table):
