@@ -170,6 +170,9 @@ ROWS += [
     ("pleter2016", "turn.bank_deg", 0.0, "outside [5, 60)"),
     ("pleter2016", "turn.bank_deg", 0.01, "outside [5, 60)"),  # a turn never flown, reported as TK 190.1 before
     ("pleter2016", "turn.bank_deg", 5e-324, "outside [5, 60)"),
+    # a step so small that the count of values overflowed (a traceback, found by the fuzzer)
+    ("pleter2016", "search.refined.mach.step", 5e-324, "gives inf values, more than 100000"),
+    ("pleter2016", "search.refined.mach.step", 1e-300, "gives 7e+298 values, more than 100000"),
     ("pleter2016", "cruise.fl", 501.0, "outside [0, 500]"),
     # held fixed (free = false) or free, cruise.fl is where the solve starts: blamed on --start before
     ("pleter2016", "cruise.fl", 460.0, "460 outside parameters.fl [300, 450]"),

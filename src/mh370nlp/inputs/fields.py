@@ -1,7 +1,9 @@
 """The value types of the problem-file model: strict numbers with units and ranges, UTC times, tables, and the
 one-line fault reports of :class:`pydantic.ValidationError` (``<key>: <fault>``)."""
 
+import json
 import math
+import re
 from typing import Annotated, Any, ClassVar
 
 from pydantic import (
@@ -43,6 +45,7 @@ UNIT_SUFFIXES = (
     "pct",
     "per_t2",
 )
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 _OPS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
 DEFAULT_HESSIAN = "gauss-newton"  # the one default; nlp.transcription.TranscriptionOptions follows it
 
@@ -239,11 +242,17 @@ def fault_parts(err: dict) -> tuple:
     return tuple(parts)
 
 
+def shown_key(key: str) -> str:
+    """A key as TOML writes it: bare when it can be (``bank_deg``), else quoted with its escapes, so that a key
+    holding a newline or an invisible character still reads on one line (``"\\n"``)."""
+    return key if _BARE_KEY.fullmatch(key) else json.dumps(key)
+
+
 def dotted(parts: tuple) -> str:
     """``("sweep", "region", 0)`` -> ``"sweep.region[0]"``."""
     out = ""
     for part in parts:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+        out += f"[{part}]" if isinstance(part, int) else (f".{shown_key(str(part))}" if out else shown_key(str(part)))
     return out
 
 

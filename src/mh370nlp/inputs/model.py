@@ -16,6 +16,7 @@ for a fault found above the key it concerns, the key's dotted path below the fai
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -329,7 +330,7 @@ class Problem(Table):
             if a is None or spacing is None:
                 continue
             ratio = spacing / a.step
-            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            if not math.isfinite(ratio) or ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
                 raise fault(
                     f"{spacing:g} is not a multiple of the step {a.step:g} of search.{box}.{k}",
                     f"sweep.screen_steps.{k}",

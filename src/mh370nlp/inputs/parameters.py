@@ -71,7 +71,9 @@ class _Axis(Table):
         lo, hi, step = self.lower, self.upper, self.step
         if lo > hi:
             raise fault(f"inverted bounds: lower {lo:g} > upper {hi:g}")
-        ratio = (hi - lo) / step
+        ratio = (hi - lo) / step  # infinite for a step of 5e-324: the count is checked first
+        if not ratio + 1.0 <= MAX_AXIS_VALUES:
+            raise fault(f"step {step:g} gives {ratio + 1.0:.4g} values, more than {MAX_AXIS_VALUES}", "step")
         n = round(ratio)
         if abs(ratio - n) > 1e-9 * max(1.0, ratio):
             below = lo + math.floor(ratio) * step
@@ -80,8 +82,6 @@ class _Axis(Table):
                 f"{below:g} or pass upper at {below + step:g}): change upper or step",
                 "step",
             )
-        if n + 1 > MAX_AXIS_VALUES:
-            raise fault(f"step {step:g} gives {n + 1} values, more than {MAX_AXIS_VALUES}", "step")
         return self
 
     def values(self):
