@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -163,9 +166,16 @@ ROWS += [
     ("pleter2016", "parameters.mach.start", 1.2, "outside (0, 1)"),
     ("pleter2016", "search.refined.mach.upper", 1.0, "outside (0, 1)"),
     ("pleter2016", "sweep.starts.refined.mach.lower", 0.0, "outside (0, 1)"),
-    ("pleter2016", "turn.bank_deg", 90.0, "outside (0, 60)"),
-    ("pleter2016", "turn.bank_deg", 0.0, "outside (0, 60)"),
+    ("pleter2016", "turn.bank_deg", 90.0, "outside [5, 60)"),
+    ("pleter2016", "turn.bank_deg", 0.0, "outside [5, 60)"),
+    ("pleter2016", "turn.bank_deg", 0.01, "outside [5, 60)"),  # a turn never flown, reported as TK 190.1 before
+    ("pleter2016", "turn.bank_deg", 5e-324, "outside [5, 60)"),
+    # a step so small that the count of values overflowed (a traceback, found by the fuzzer)
+    ("pleter2016", "search.refined.mach.step", 5e-324, "gives inf values, more than 100000"),
+    ("pleter2016", "search.refined.mach.step", 1e-300, "gives 7e+298 values, more than 100000"),
     ("pleter2016", "cruise.fl", 501.0, "outside [0, 500]"),
+    # held fixed (free = false) or free, cruise.fl is where the solve starts: blamed on --start before
+    ("pleter2016", "cruise.fl", 460.0, "460 outside parameters.fl [300, 450]"),
     ("pleter2016", "parameters.fl.upper", 510.0, "outside [0, 500]"),
     ("pleter2016", "search.refined.fl.upper", 600.0, "outside [0, 500]"),
     ("pleter2016", "start.lat_deg", 90.5, "outside [-90, 90]"),
@@ -311,17 +321,59 @@ def test_problem_file_itself_is_bad(tmp_path, capsys, kind, content, fault):
     assert not out.exists()
 
 
+def _special(tmp_path: Path, kind: str) -> Path:
+    """A FIFO (it would block a reader forever) or a device (it never ends)."""
+    if kind == "device":
+        return Path("/dev/zero")
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    return fifo
+
+
+SPECIAL = [("fifo", "is a FIFO (a named pipe), not a regular file"), ("device", "is a device, not a regular file")]
+
+
+@pytest.mark.parametrize("kind, fault", SPECIAL)
+def test_a_problem_file_that_is_no_regular_file_is_refused_before_it_is_read(tmp_path, kind, fault):
+    path = _special(tmp_path, kind)
+    out = tmp_path / "solution.json"
+    r = subprocess.run(
+        [sys.executable, "-m", "mh370nlp", "solve", str(path), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,  # a hang is a failure, not a stuck suite
+    )
+    assert r.returncode == 2 and r.stderr.strip() == f"mh370nlp: error: {path}: {fault}", r.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("kind, fault", SPECIAL)
+def test_a_base_or_a_handshake_table_that_is_no_regular_file_is_refused(tmp_path, capsys, kind, fault):
+    special = _special(tmp_path, kind)
+    child = tmp_path / "child.toml"
+    child.write_text(f'extends = "{special}"\nname = "x"\n')
+    rc, err = run_cli(["solve", str(child)], capsys)
+    assert_one_line_error(rc, err, f"mh370nlp: error: extends: {special}: ", fault, f"({child})")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(dump_toml(set_key(problem_doc(), "observations.handshakes", str(special))))
+    rc, err = run_cli(["solve", str(bad)], capsys)
+    assert_one_line_error(rc, err, f"mh370nlp: error: observations.handshakes: {special}: ", fault, f"({bad})")
+
+
 def _weather_target(tmp_path: Path, kind: str) -> Path:
     target = tmp_path / "wx.nc"
     if kind == "directory":
         target.mkdir()
     elif kind == "empty":
         target.write_bytes(b"")
+    elif kind == "fifo":
+        os.mkfifo(target)
     return target
 
 
 @pytest.mark.parametrize(
-    "kind, fault", [("directory", "is a directory"), ("empty", "is empty"), ("missing", "no such file")]
+    "kind, fault",
+    [("directory", "is a directory"), ("empty", "is empty"), ("missing", "no such file"), ("fifo", "is a FIFO")],
 )
 def test_weather_path_fault_names_weather_path(tmp_path, capsys, monkeypatch, kind, fault):
     monkeypatch.delenv("MH370NLP_WEATHER", raising=False)
@@ -334,7 +386,7 @@ def test_weather_path_fault_names_weather_path(tmp_path, capsys, monkeypatch, ki
     assert not out.exists()
 
 
-@pytest.mark.parametrize("kind, fault", [("directory", "is a directory"), ("empty", "is empty")])
+@pytest.mark.parametrize("kind, fault", [("directory", "is a directory"), ("empty", "is empty"), ("fifo", "is a FIFO")])
 def test_weather_option_fault_names_the_option(tmp_path, capsys, kind, fault):
     target = _weather_target(tmp_path, kind)
     out = tmp_path / "solution.json"
@@ -404,3 +456,37 @@ def test_option_fault_is_one_line_exit_2(tmp_path, capsys, argv, option, fault):
     rc, err = run_cli(argv, capsys)
     assert_one_line_error(rc, err, f"mh370nlp: error: {option}: ", fault)
     assert not out.exists()
+
+
+def test_a_start_the_option_does_not_give_is_a_fault_of_the_file():
+    """A start value the problem gives (cruise.fl, a bound's start, the waypoint) outside its bounds names the
+    problem's key, not --start (which was not given)."""
+    from dataclasses import replace
+
+    from mh370nlp.core.errors import ProblemFileError
+    from mh370nlp.inputs.problem import Bound
+    from mh370nlp.inputs.start import parse_start
+
+    p = load_problem(PROBLEMS / "pleter2016.toml")
+    cases = [
+        (replace(p, fl=460.0), "cruise.fl", "460 outside the bounds of fl [300, 450]"),
+        (replace(p, bounds={**p.bounds, "tk_deg": Bound(150.0, 291.0, True, 300.0)}), "parameters.tk_deg.start", "300"),
+    ]
+    for problem, key, fault in cases:
+        with pytest.raises(ProblemFileError) as exc:
+            parse_start(None, problem)
+        assert exc.value.key == key and fault in str(exc.value) and exc.value.path == problem.path
+        with pytest.raises(ProblemFileError):
+            parse_start("ttt=10", problem)  # another parameter given: the default is still the file's
+    with pytest.raises(Exception, match="--start: fl=460 outside its bounds"):
+        parse_start("fl=460", p)
+
+
+def test_a_free_waypoint_starts_inside_its_bounds(tmp_path, capsys):
+    doc = problem_doc("pleter2016")
+    doc["cruise"] |= {"navigation": "great-circle", "waypoint": {"lat_deg": -45.0, "lon_deg": 120.0}}
+    doc["parameters"]["wp_lon_deg"] = {"lower": 60.0, "upper": 110.0}
+    bad = tmp_path / "bad.toml"
+    bad.write_text(dump_toml(doc))
+    rc, err = run_cli(["solve", str(bad)], capsys)
+    assert_one_line_error(rc, err, "mh370nlp: error: cruise.waypoint.lon_deg: ", "120 outside parameters.wp_lon_deg")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -29,10 +31,31 @@ def test_pleter2016_states_the_paper():
     assert sizes["ttt_min"] * sizes["tk_deg"] * sizes["fl"] * sizes["mach"] == 42_240
 
 
-@pytest.mark.parametrize("name", ["pleter2016.toml", "north336.toml", "constant_tas.toml"])
+MODES = sorted((ROOT / "problems" / "modes").glob("*.toml"))
+SHIPPED = ["pleter2016.toml", "north336.toml", "constant_tas.toml", *(f"modes/{m.name}" for m in MODES)]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_problems_load(name):
     p = load_problem(ROOT / "problems" / name)
-    assert p.sha256 and p.weather_path
+    assert p.sha256 and p.weather_path and Path(p.weather_path).is_file()
+
+
+@pytest.mark.parametrize("mode", MODES, ids=[m.stem for m in MODES])
+def test_each_mode_is_a_few_lines_stating_its_hypothesis(mode):
+    """A mode file extends what the modes share and states what it is: name, description, reference and what it
+    assumes; the rest is its bases'."""
+    text = mode.read_text()
+    doc = tomllib.loads(text)
+    assert doc["name"] == mode.stem and doc["description"] and doc["reference"] and "extends" in doc
+    assert "# Assumes: " in text and len(text.splitlines()) <= 30
+    assert load_problem(mode).name == mode.stem
+
+
+@pytest.mark.parametrize("base", sorted((ROOT / "problems" / "modes" / "base").glob("*.toml")), ids=lambda p: p.stem)
+def test_the_bases_of_the_modes_are_not_problems_on_their_own(base):
+    with pytest.raises(ProblemFileError, match="name: missing"):
+        load_problem(base)
 
 
 FAULTS = [
@@ -94,3 +117,24 @@ def test_toml_syntax_error(tmp_path):
     bad.write_text("name = \n")
     with pytest.raises(ProblemFileError, match="not valid TOML"):
         load_problem(bad)
+
+
+def test_the_least_bank_flies_the_largest_turn_within_the_hour_between_handshakes():
+    """turn.bank_deg >= 5: a 180 deg turn at the highest TAS a file admits ends well before the next handshake
+    (the arcs are an hour apart); the 0.01 deg a file could give before never ends in the flight's six hours."""
+    import math
+
+    from mh370nlp.core.constants import G0_M_S2, KT_M_S
+    from mh370nlp.inputs.parameters import PARAMETERS
+    from mh370nlp.inputs.sections import Turn
+
+    least = Turn.model_fields["bank_deg"].metadata
+    lower = next(m.ge for m in least if getattr(m, "ge", None) is not None)
+    tas_m_s = PARAMETERS["tas_kt"][2]["le"] * KT_M_S
+
+    def turn_min(bank_deg: float) -> float:
+        omega_deg_s = math.degrees(G0_M_S2 * math.tan(math.radians(bank_deg)) / tas_m_s)
+        return 180.0 / omega_deg_s / 60.0
+
+    assert lower == 5.0 and turn_min(lower) == pytest.approx(22.0, abs=0.1) and turn_min(lower) < 30.0
+    assert turn_min(0.01) / 60.0 == pytest.approx(184.0, abs=1.0)

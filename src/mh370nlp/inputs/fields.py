@@ -1,8 +1,10 @@
 """The value types of the problem-file model: strict numbers with units and ranges, UTC times, tables, and the
 one-line fault reports of :class:`pydantic.ValidationError` (``<key>: <fault>``)."""
 
+import json
 import math
-from typing import Annotated, Any
+import re
+from typing import Annotated, Any, ClassVar
 
 from pydantic import (
     AfterValidator,
@@ -43,6 +45,7 @@ UNIT_SUFFIXES = (
     "pct",
     "per_t2",
 )
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 _OPS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
 DEFAULT_HESSIAN = "gauss-newton"  # the one default; nlp.transcription.TranscriptionOptions follows it
 
@@ -113,6 +116,27 @@ def number(unit: str, description: str, **limits: float) -> Any:
     return Annotated[float, Field(description=f"{description} [{unit}]", **limits), _in_range(limits)]
 
 
+def lon_180(lon_deg: float) -> float:
+    """A longitude in the one convention of loaded problems, (-180, 180]: unchanged inside it, else moved by whole
+    turns (rounded to 1e-12 deg, so that ``-263.45`` becomes exactly the ``96.55`` a file may write instead)."""
+    if -180.0 < lon_deg <= 180.0:
+        return lon_deg
+    out = round(lon_deg - 360.0 * math.floor((lon_deg + 180.0) / 360.0), 12)
+    return 180.0 if out == -180.0 else out
+
+
+def lon_in_window(lon_deg: float, lower: float, upper: float) -> float | None:
+    """``lon_deg`` moved by whole turns into ``[lower, upper]`` (a window that may cross 180), or None."""
+    out = lon_deg + 360.0 * math.ceil(round((lower - lon_deg) / 360.0, 12))
+    return round(out, 12) if out <= upper + 1e-9 else None
+
+
+def longitude(description: str) -> Any:
+    """A longitude key: east positive, given in [-360, 360] and normalised to (-180, 180] (:func:`lon_180`)."""
+    text = f"{description}, east positive; taken in (-180, 180] (-263.45 is 96.55)"
+    return Annotated[number("deg", text, ge=-360.0, le=360.0), AfterValidator(lon_180)]
+
+
 def _integral(value: Any) -> Any:
     if isinstance(value, float) and math.isfinite(value) and value == int(value):
         return int(value)  # 200.0 is 200; 10.5 stays a float and fails as a fraction
@@ -155,6 +179,7 @@ class Table(BaseModel):
     """A TOML table: strict types, finite numbers, no unknown keys (a wrong unit suffix is named)."""
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+    MERGE_WHOLE: ClassVar[bool] = False  # a table that states one thing: a file that extends replaces it whole
 
     @model_validator(mode="before")
     @classmethod
@@ -204,13 +229,33 @@ def _fault_text(err: dict) -> str:
     return " ".join(str(err["msg"]).split())
 
 
+def fault_parts(err: dict) -> tuple:
+    """The key path of an error of a :class:`pydantic.ValidationError`: its location, then the dotted key a
+    fault found above the key it concerns carries (``"sweep.region[0]"`` -> ``("sweep", "region", 0)``)."""
+    parts = list(err["loc"])
+    extra = (err.get("ctx") or {}).get("key", "") if err["type"] == FAULT else ""
+    for p in (p for p in extra.split(".") if p):
+        name, _, index = p.partition("[")
+        parts.append(name)
+        if index.rstrip("]").isdigit():
+            parts.append(int(index.rstrip("]")))
+    return tuple(parts)
+
+
+def shown_key(key: str) -> str:
+    """A key as TOML writes it: bare when it can be (``bank_deg``), else quoted with its escapes, so that a key
+    holding a newline or an invisible character still reads on one line (``"\\n"``)."""
+    return key if _BARE_KEY.fullmatch(key) else json.dumps(key)
+
+
+def dotted(parts: tuple) -> str:
+    """``("sweep", "region", 0)`` -> ``"sweep.region[0]"``."""
+    out = ""
+    for part in parts:
+        out += f"[{part}]" if isinstance(part, int) else (f".{shown_key(str(part))}" if out else shown_key(str(part)))
+    return out
+
+
 def first_fault(errors: list[dict]) -> tuple[str, str]:
     """The dotted key and the fault text of the first error of a :class:`pydantic.ValidationError`."""
-    err = errors[0]
-    loc = list(err["loc"])
-    extra = (err.get("ctx") or {}).get("key", "") if err["type"] == FAULT else ""
-    loc += [p for p in extra.split(".") if p]
-    dotted = ""
-    for part in loc:
-        dotted += f"[{part}]" if isinstance(part, int) else (f".{part}" if dotted else str(part))
-    return dotted or "(file)", _fault_text(err)
+    return dotted(fault_parts(errors[0])) or "(file)", _fault_text(errors[0])

@@ -7,6 +7,7 @@ from pydantic import Field, create_model, model_validator
 
 from ..core.constants import SPEED2_PARAM_KEYS, SPEED_PARAM_KEYS
 from .fields import MAX_AXIS_VALUES, Table, fault, number
+from .settings import axis_values
 
 # ----------------------------------------------------------------- the four decision variables
 # file key -> (unit, description, range); the range holds the bounds, the starts and the search axes
@@ -50,6 +51,8 @@ NAVIGATIONS = (
 
 
 class _Bound(Table):
+    MERGE_WHOLE = True
+
     @model_validator(mode="after")
     def _ordered(self):
         lo, hi, start = self.lower, self.upper, self.start
@@ -61,12 +64,16 @@ class _Bound(Table):
 
 
 class _Axis(Table):
+    MERGE_WHOLE = True
+
     @model_validator(mode="after")
     def _divides(self):
         lo, hi, step = self.lower, self.upper, self.step
         if lo > hi:
             raise fault(f"inverted bounds: lower {lo:g} > upper {hi:g}")
-        ratio = (hi - lo) / step
+        ratio = (hi - lo) / step  # infinite for a step of 5e-324: the count is checked first
+        if not ratio + 1.0 <= MAX_AXIS_VALUES:
+            raise fault(f"step {step:g} gives {ratio + 1.0:.4g} values, more than {MAX_AXIS_VALUES}", "step")
         n = round(ratio)
         if abs(ratio - n) > 1e-9 * max(1.0, ratio):
             below = lo + math.floor(ratio) * step
@@ -75,9 +82,11 @@ class _Axis(Table):
                 f"{below:g} or pass upper at {below + step:g}): change upper or step",
                 "step",
             )
-        if n + 1 > MAX_AXIS_VALUES:
-            raise fault(f"step {step:g} gives {n + 1} values, more than {MAX_AXIS_VALUES}", "step")
         return self
+
+    def values(self):
+        """The axis values, ``lower`` to ``upper`` inclusive."""
+        return axis_values(self.lower, self.upper, self.step)
 
 
 def _per_parameter(kind: str, key: str):
@@ -98,6 +107,7 @@ def _per_parameter(kind: str, key: str):
 
 BOUNDS = {k: _per_parameter("Bound", k) for k in (*PARAMETERS, *EXTRA_PARAMETERS)}
 AXES = {k: _per_parameter("Axis", k) for k in PARAMETERS}
+globals().update({m.__name__: m for m in (*BOUNDS.values(), *AXES.values())})  # importable by name: they pickle
 
 
 def _optional_per_parameter(name: str, doc: str, models: dict, required=()) -> type[Table]:
