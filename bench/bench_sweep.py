@@ -1,12 +1,13 @@
-"""Benchmark: the default ``mh370nlp sweep`` (the pipeline) against the complete grid (``--method grid``), both as a
-user runs them, in the same run (issue 12).
+"""Benchmark: the default ``mh370nlp sweep`` (the pipeline) against the exhaustive method (``--method exhaustive``),
+both as a user runs them, in the same run (issue 12).
 
 Each repetition runs both commands (alternating which goes first) into fresh folders and measures the wall time
 and the CPU time of the command (its own and its workers'); it then reads both summaries and reports:
 
-- the time ratio pipeline / grid (target <= 0.2) and the pipeline's time (target < 60 s);
-- the best epsilon of each (the pipeline's optima and consistent points against the grid's points);
-- the share of the grid's consistent points (epsilon <= threshold) that the pipeline's region holds (>= 95 %);
+- the time ratio pipeline / exhaustive (target <= 0.2) and the pipeline's time (target < 60 s);
+- the best epsilon of each (the pipeline's optima and consistent points against the exhaustive method's points);
+- the share of the exhaustive method's consistent points (epsilon <= threshold) that the pipeline's region holds
+  (>= 95 %);
 - the pipeline's stages: tasks, trajectories or solves, summed task time (CPU) per stage.
 
 The figures are medians over the repetitions (the machine is shared: a single run is noisy).
@@ -52,7 +53,7 @@ def key(params: dict, speed: str) -> tuple:
 
 
 def compare(pipe: dict, grid: dict) -> dict:
-    """Best epsilon and the coverage of the grid's consistent points by the pipeline's region."""
+    """Best epsilon and the coverage of the exhaustive method's consistent points by the pipeline's region."""
     thr = grid["threshold_km"]
     speed = "mach" if "mach" in (grid["solutions"] or [{}])[0].get("parameters", {"mach": 0}) else "tas_kt"
     gpts = {
@@ -65,12 +66,12 @@ def compare(pipe: dict, grid: dict) -> dict:
     eps_diff = max((abs(gpts[k] - ppts[k]) for k in held), default=0.0)
     best_pipe = min([s["epsilon_km"] for s in pipe["solutions"]] + list(ppts.values()))
     return {
-        "grid_consistent": len(gpts),
+        "exhaustive_consistent": len(gpts),
         "pipeline_consistent": len(ppts),
         "held": len(held),
         "coverage": len(held) / len(gpts) if gpts else 1.0,
         "max_eps_diff_km": eps_diff,
-        "grid_best_km": min(gpts.values()) if gpts else float("nan"),
+        "exhaustive_best_km": min(gpts.values()) if gpts else float("nan"),
         "pipeline_best_km": best_pipe,
     }
 
@@ -85,19 +86,19 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     rows = []
     for i in range(a.repeat):
-        order = ["pipeline", "grid"] if i % 2 == 0 else ["grid", "pipeline"]
+        order = ["pipeline", "exhaustive"] if i % 2 == 0 else ["exhaustive", "pipeline"]
         if a.pipeline_only:
             order = ["pipeline"]
         res = {}
         for m in order:
-            extra = ["--method", "grid"] if m == "grid" else []
+            extra = ["--method", "exhaustive"] if m == "exhaustive" else []
             res[m] = run(["sweep", a.problem, "-j", str(a.jobs), *extra], tmp / f"{m}{i}")
         row = {f"{m}_{k}": v[k] for m, v in res.items() for k in ("wall_s", "cpu_s")}
         row["stages"] = res["pipeline"]["summary"]["stages"]
-        if "grid" in res:
-            row.update(compare(res["pipeline"]["summary"], res["grid"]["summary"]))
-            row["ratio_wall"] = row["pipeline_wall_s"] / row["grid_wall_s"]
-            row["ratio_cpu"] = row["pipeline_cpu_s"] / row["grid_cpu_s"]
+        if "exhaustive" in res:
+            row.update(compare(res["pipeline"]["summary"], res["exhaustive"]["summary"]))
+            row["ratio_wall"] = row["pipeline_wall_s"] / row["exhaustive_wall_s"]
+            row["ratio_cpu"] = row["pipeline_cpu_s"] / row["exhaustive_cpu_s"]
         rows.append(row)
         print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items() if k != "stages"}))
     shutil.rmtree(tmp)
@@ -116,7 +117,7 @@ def main() -> None:
         print(f"  {s:10s} {sm['tasks']:5.0f} {sm['points']:7.0f} {sm['cpu_time_s']:8.2f}")
     if not a.pipeline_only:
         ok = med["ratio_wall"] <= 0.2 and med["pipeline_wall_s"] < 60 and med["coverage"] >= 0.95
-        ok &= med["pipeline_best_km"] <= med["grid_best_km"] + 1e-6
+        ok &= med["pipeline_best_km"] <= med["exhaustive_best_km"] + 1e-6
         print(f"\ntargets (ratio <= 0.2, < 60 s, best eps no worse, coverage >= 95 %): {'met' if ok else 'NOT met'}")
 
 

@@ -189,7 +189,7 @@ def _linear_in_p(w, n: int = 41):
 
 def _evaluate_rows(problem, weather, ttt: list[float]) -> tuple[float, float, float, float]:
     """(median |d eps| km, median and largest arc-7 offset km, RMS of d GS kt) of the odd rows."""
-    from mh370nlp.search.grid import GridEvaluator, evaluate_points
+    from mh370nlp.search.evaluate.vectorised import VectorisedEvaluator, evaluate_points
 
     rs = rows()
     pts = {
@@ -198,7 +198,7 @@ def _evaluate_rows(problem, weather, ttt: list[float]) -> tuple[float, float, fl
         "speed": [float(r["mach"]) for r in rs],
         "fl": [float(r["fl"]) for r in rs],
     }
-    res = evaluate_points(problem, weather, pts, evaluator=GridEvaluator(problem, weather))
+    res = evaluate_points(problem, weather, pts, evaluator=VectorisedEvaluator(problem, weather))
     d7 = [
         _dist_km(res.lat_deg[i, -1], res.lon_deg[i, -1], float(r["lat7"]), float(r["lon7"])) for i, r in enumerate(rs)
     ]

@@ -147,7 +147,7 @@ def main() -> None:
     cli.append(
         "## `mh370nlp sweep`\n\nThe default search is a pipeline (`-j N` processes, `--dask ADDRESS`): a coarse "
         "vectorised screen of the `[search]` box and of the `[sweep.screen]` boxes, basins, an NLP polish of each "
-        "basin, the optimum at every FL of the box (each from its neighbour's), the consistent region (every grid "
+        "basin, the optimum at every FL of the box (each from its neighbour's), the consistent region (every lattice "
         "point with ε ≤ threshold, found by flood fill around the valley), the covariance of each optimum and the "
         "probability along the 7th arc. It streams `runs.jsonl`/`results.jsonl`, resumes when re-run, and writes "
         "`summary.json`, `consistent.csv/.md`, `flight_levels.csv/.md`, `density.csv` and "
@@ -176,12 +176,12 @@ def main() -> None:
         "`--method nlp` runs the NLP from every start of `[sweep.starts]` (run a second time, it skips the "
         "finished starts and only reports):\n\n" + block(a_show, out_nlp, 0.0)
     )
-    grid_dir = OUT / "grid_refined"
+    grid_dir = OUT / "exhaustive_refined"
     a = [
         "sweep",
         "problems/pleter2016.toml",
         "--method",
-        "grid",
+        "exhaustive",
         "--fuel",
         "off",
         "-j",
@@ -191,8 +191,9 @@ def main() -> None:
     ]
     out_grid, dt_grid = run(a, limit=40)
     cli.append(
-        "`--method grid` evaluates the forward model on the whole `[search]` box (42 240 points for "
-        "pleter2016) and writes the same tables:\n\n" + block(a, out_grid, dt_grid)
+        "`--method exhaustive` evaluates the forward model on the whole `[search]` box (42 240 points for "
+        "pleter2016) and writes the same tables (`--method grid` is the same method under its former name):\n\n"
+        + block(a, out_grid, dt_grid)
     )
 
     # --- compare: every flight hypothesis of problems/modes on the joint fit

@@ -83,8 +83,8 @@ def write_sweep_folder(folder: Path, sols: list[dict], threshold_km: float = 25.
     import json
 
     from mh370nlp.results.documents import validate
-    from mh370nlp.search import tables
-    from mh370nlp.search.summary import SUMMARY_KIND, SUMMARY_SCHEMA_VERSION
+    from mh370nlp.search.outputs import tables
+    from mh370nlp.search.outputs.summary import SUMMARY_KIND, SUMMARY_SCHEMA_VERSION
 
     summary = {
         "schema_version": SUMMARY_SCHEMA_VERSION,

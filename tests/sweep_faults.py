@@ -19,6 +19,11 @@ import time
 from pathlib import Path
 
 
+def not_run(task: dict) -> dict:
+    """A task function that computes nothing: every task fails at once (a run's shape without its work)."""
+    return {"record": {"status": "error", "success": False, "error": "not run (a test's stand-in)"}, "payload": None}
+
+
 def task_id(task: dict) -> str:
     return task["start"]["id"] if "start" in task else task["id"]
 
@@ -62,8 +67,8 @@ def faulty(
     """The sweep's task function with faults on chosen ids (the first ``times`` attempts of each): ``crash_on``
     kills the worker (``os._exit``), ``sleep_on`` sleeps ``sleep_s``, ``raise_on`` raises RuntimeError,
     ``stop_on`` raises InputChanged.  Otherwise (and afterwards) the real solve, or with ``real=False`` a fake."""
-    from mh370nlp.search.fingerprint import InputChanged
-    from mh370nlp.search.multistart import solve_start
+    from mh370nlp.search.methods.multistart import solve_start
+    from mh370nlp.search.worker.fingerprint import InputChanged
 
     tid = task_id(task)
     _note(marker_dir, "call", tid)
@@ -100,7 +105,7 @@ def faulty_echo(task: dict, **faults) -> dict:
 
 def main(argv: list[str]) -> int:
     """``mh370nlp`` with the sweep's task function replaced by :func:`faulty` configured from ``argv[0]``."""
-    import mh370nlp.search.multistart as multistart
+    import mh370nlp.search.methods.multistart as multistart
     from mh370nlp.cli.main import main as cli
     from tests.sweep_faults import faulty as by_name  # not __main__.faulty: workers import it by this name
 
@@ -118,7 +123,7 @@ def weather_view(weather: dict) -> tuple:
     task naming ``weather`` (path, sha256) finds in the worker's cache."""
     from types import SimpleNamespace
 
-    from mh370nlp.search.worker import weather_for
+    from mh370nlp.search.worker.cache import weather_for
 
     problem = SimpleNamespace(weather_method="linear", weather_out_of_domain="clamp")
     grid = weather_for({"inputs": {"weather": weather}}, problem)

@@ -18,7 +18,7 @@ from mh370nlp.cli.main import main
 from mh370nlp.inputs.handshakes import load_handshakes
 from mh370nlp.inputs.problem import load_problem, rebase_problem_paths
 from mh370nlp.results.documents import COMPARISON_KIND, read_document, validate
-from mh370nlp.search import compare
+from mh370nlp.search.methods import compare
 
 from .conftest import ROOT
 from .sweep_faults import fake_result

@@ -1,7 +1,7 @@
-"""The complete-search baseline (mh370nlp.search.grid) against the NLP's own forward model.
+"""The vectorised evaluator (mh370nlp.search.evaluate) and the exhaustive search against the NLP's own forward model.
 
-(a) the separable weather lookup against WeatherGrid.uvt; (b) grid epsilon against the NLP's simulation and
-against the Solution built from a grid point; (c) the vectorised integration against a loop over single
+(a) the separable weather lookup against WeatherGrid.uvt; (b) the evaluator's epsilon against the NLP's simulation and
+against the Solution built from a lattice point; (c) the vectorised integration against a loop over single
 trajectories; (d) families on a small box around the southern optimum; (e) the .npz round trip.
 """
 
@@ -18,14 +18,9 @@ from mh370nlp.models import bto
 from mh370nlp.models.atmosphere import fl_to_m, isa_pressure_hpa_from_fl
 from mh370nlp.nlp.solver import Solver
 from mh370nlp.results.documents import validate
-from mh370nlp.search.grid import (
-    AXIS_NAMES,
-    GridEvaluator,
-    GridResult,
-    _ChunkWeather,
-    evaluate_points,
-    grid_search,
-)
+from mh370nlp.search.evaluate.evaluation import AXIS_NAMES, Evaluation
+from mh370nlp.search.evaluate.vectorised import VectorisedEvaluator, _ChunkWeather, evaluate_points
+from mh370nlp.search.methods.exhaustive import exhaustive_search
 
 # (TTT min, TK deg, Mach, FL): the southern optimum; three turning mid-way between two shooting nodes
 # (198 s apart); one that runs south of 40 S, out of the weather grid, before t7 (clamped winds)
@@ -40,7 +35,7 @@ POINTS = [
 
 @pytest.fixture(scope="module")
 def evaluator(problem, grid):
-    return GridEvaluator(problem, grid)
+    return VectorisedEvaluator(problem, grid)
 
 
 def _small_box(problem):
@@ -57,7 +52,7 @@ def _small_box(problem):
 @pytest.fixture(scope="module")
 def small(problem, grid):
     calls = []
-    res = grid_search(_small_box(problem), grid, progress=lambda done, total: calls.append((done, total)))
+    res = exhaustive_search(_small_box(problem), grid, progress=lambda done, total: calls.append((done, total)))
     return res, calls
 
 
@@ -108,7 +103,7 @@ def _nlp_epsilon(solver, params):
 
 
 @pytest.mark.slow
-def test_grid_epsilon_equals_nlp_simulation(problem, grid, evaluator):
+def test_evaluator_epsilon_equals_nlp_simulation(problem, grid, evaluator):
     pts = np.array(POINTS)
     res = evaluate_points(problem, grid, dict(zip(AXIS_NAMES, pts.T, strict=True)), evaluator=evaluator)
     nodes = evaluator.time_grid.nodes_s
@@ -135,7 +130,7 @@ def test_grid_epsilon_equals_nlp_simulation(problem, grid, evaluator):
 
 
 @pytest.mark.slow
-def test_solutions_of_grid_points(small, problem, grid):
+def test_solutions_of_lattice_points(small, problem, grid):
     res, _ = small
     sols = res.solutions(_small_box(problem), grid, threshold_km=25.0, limit=2)
     ok = np.flatnonzero(res.consistent(25.0))
@@ -150,8 +145,9 @@ def test_solutions_of_grid_points(small, problem, grid):
         np.testing.assert_allclose([h.arc_distance_km for h in fitted], res.d_km[i], atol=1e-6)
         np.testing.assert_allclose([h.gs_kt for h in fitted], res.gs_kt[i], atol=1e-6)
         assert abs(sol.fuel["fuel_at_t7_kg"] - res.fuel_t7_kg[i]) < 1e-6
-        # the linear extrapolation of the grid table against the Solution's exact exhaustion time
-        assert abs(sol.fuel["fuel_error_s"] - res.fuel_error_s[i]) < 0.05 * abs(sol.fuel["fuel_error_s"]) + 5.0
+        # the linear extrapolation from t7 against the Solution's exact exhaustion time
+        exact = sol.fuel["fuel_error_s"]
+        assert abs(exact - res.fuel_error_extrapolated_s[i]) < 0.05 * abs(exact) + 5.0
         assert np.isfinite(sol.epsilon_no_wind_km) and np.isfinite(sol.end_point["lat_deg"])
         validate(sol.to_dict())
 
@@ -163,7 +159,7 @@ def test_vectorised_equals_single_trajectories(evaluator):
     vec = evaluator.evaluate(pts[:, 0], pts[:, 1], pts[:, 2], 390.0)
     for i, p in enumerate(pts):
         one = evaluator.evaluate(p[0:1], p[1:2], p[2:3], 390.0)
-        for k in ("epsilon_km", "d_km", "lat_deg", "lon_deg", "gs_kt", "fuel_t7_kg", "fuel_error_s"):
+        for k in ("epsilon_km", "d_km", "lat_deg", "lon_deg", "gs_kt", "fuel_t7_kg", "fuel_error_extrapolated_s"):
             np.testing.assert_allclose(one[k][0], vec[k][i], rtol=1e-9, atol=1e-9, err_msg=k)
         assert one["left_grid"][0] == vec["left_grid"][i]
 
@@ -199,17 +195,26 @@ def test_two_workers_give_the_same_numbers(small, problem, grid):
     points = {k: getattr(res, k)[pick] for k in AXIS_NAMES}
     two = evaluate_points(problem, grid, points, workers=2)
     assert two.meta["workers"] == 2 and two.meta["chunks"] == 2
-    for k in ("epsilon_km", "d_km", "lat_deg", "lon_deg", "gs_kt", "fuel_t7_kg", "fuel_error_s", "left_grid"):
+    for k in (
+        "epsilon_km",
+        "d_km",
+        "lat_deg",
+        "lon_deg",
+        "gs_kt",
+        "fuel_t7_kg",
+        "fuel_error_extrapolated_s",
+        "left_grid",
+    ):
         np.testing.assert_array_equal(getattr(two, k), getattr(res, k)[pick])
 
 
 def _synthetic(eps4):
-    """A GridResult on a 4-D grid with given epsilon (only the grid logic is under test)."""
+    """An Evaluation of a 4-D lattice with given epsilon (only the lattice logic is under test)."""
     axes = {k: np.arange(n, dtype=float) for k, n in zip(AXIS_NAMES, eps4.shape, strict=True)}
     mesh = np.meshgrid(*axes.values(), indexing="ij")
     n = eps4.size
     z, zn = np.zeros((n, 2)), np.zeros(n)
-    return GridResult(
+    return Evaluation(
         *(m.ravel() for m in mesh),
         eps4.ravel(),
         z,
@@ -244,7 +249,7 @@ def test_npz_round_trip(tmp_path):
     eps = np.random.default_rng(1).uniform(0.0, 60.0, (3, 2, 2, 2))
     res = _synthetic(eps)
     res.meta["box"] = "refined"
-    back = GridResult.from_npz(res.to_npz(tmp_path / "grid.npz"))
+    back = Evaluation.from_npz(res.to_npz(tmp_path / "grid.npz"))
     for k in ("ttt_min", "tk_deg", "speed", "fl", "epsilon_km", "d_km", "left_grid"):
         np.testing.assert_array_equal(getattr(back, k), getattr(res, k))
     assert back.arc_names == res.arc_names and back.meta == res.meta and back.wall_time_s == res.wall_time_s

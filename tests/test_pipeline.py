@@ -16,8 +16,8 @@ from mh370nlp.nlp.covariance import covariance, free_parameters, likelihood_resi
 from mh370nlp.nlp.solver import Solver
 from mh370nlp.nlp.trajectory import Trajectory
 from mh370nlp.results.documents import validate
-from mh370nlp.search.gridmethod import run_grid
-from mh370nlp.search.pipeline import run_pipeline
+from mh370nlp.search.methods.exhaustive import run_exhaustive
+from mh370nlp.search.methods.pipeline import run_pipeline
 
 from .conftest import ROOT, write_handshakes
 
@@ -64,7 +64,7 @@ def runs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("pipeline")
     toml = small_toml(folder)
     pipe = run_pipeline(toml, folder / "pipe", jobs=1, quiet=True)
-    grid = run_grid(toml, folder / "grid", jobs=1)
+    grid = run_exhaustive(toml, folder / "grid", jobs=1)
     return toml, folder, pipe, grid
 
 
@@ -90,7 +90,7 @@ def test_region_holds_the_grids_consistent_points(runs):
     # each point's fuel error, and the fuel-confirmed subset marked (|error| <= 1 % of t_A -> t7)
     for p in region["points"]:
         assert p["epsilon_km"] <= 40.0
-        assert p["fuel_confirmed"] == (abs(p["fuel_error_pct"]) <= 1.0)
+        assert p["fuel_confirmed"] == (abs(p["fuel_error_extrapolated_pct"]) <= 1.0)
     assert region["fuel_confirmed"] == sum(p["fuel_confirmed"] for p in region["points"])
 
 
@@ -252,8 +252,8 @@ def test_a_pool_and_dask_give_the_same_answer(runs):
 
 
 def test_ctrl_c_keeps_what_finished_and_a_rerun_resumes(runs):
-    from mh370nlp.search.multistart import SweepInterrupted
-    from mh370nlp.search.pipeline import run_task
+    from mh370nlp.search.methods.run import SweepInterrupted
+    from mh370nlp.search.pipeline.solves import run_task
 
     toml, folder, pipe, _ = runs
     calls = {"solve": 0}
@@ -277,13 +277,70 @@ def test_ctrl_c_keeps_what_finished_and_a_rerun_resumes(runs):
     assert _answer(again.summary) == _answer(pipe.summary)
 
 
+BIG_SCREEN = """
+[sweep.screen.big]              # 31 x 21 x 7 = 4 557 points: a screen batch big enough to share among 3 workers
+ttt_min = { lower = 0.0, upper = 30.0, step = 1.0 }
+tk_deg = { lower = 180.0, upper = 200.0, step = 1.0 }
+mach = { lower = 0.80, upper = 0.86, step = 0.01 }
+fl = { lower = 390.0, upper = 390.0, step = 10.0 }
+"""
+
+
+def test_batches_are_split_for_as_many_workers_as_the_pool_starts(tmp_path, monkeypatch):
+    """With -j unset the pool starts one worker per CPU, and the pipeline's batches are split for exactly that
+    many: on a machine of 3 CPUs (the CPU count os reports, here the test's), a batch of 4 557 trajectories is
+    3 chunks, on 3 workers.  (The tasks compute nothing: only the shape of the run is under test.)"""
+    import os
+
+    from .sweep_faults import not_run
+
+    toml = small_toml(tmp_path)
+    toml.write_text(toml.read_text() + BIG_SCREEN)
+    monkeypatch.setattr(os, "cpu_count", lambda: 3)
+    res = run_pipeline(toml, tmp_path / "out", quiet=True, task=not_run)
+    assert res.backend == "3 spawn worker processes"
+    big = [r for r in res.records if r.get("stage") == "screen" and r.get("box") == "big"]
+    assert len(big) == 3 and {r["chunks"] for r in big} == {3}
+    assert sorted(r["n_points"] for r in big) == [1519, 1519, 1519]
+
+
+def test_the_screen_is_within_a_tenth_of_a_km_of_the_exact_integrator():
+    """The screen's integrator (fine steps until the box's turns are flown, then sweep.screen_step_s) against the
+    NLP's own time grid, on 400 points drawn from pleter2016's refined box: epsilon within 0.1 km (the claim of
+    mh370nlp.search.evaluate.screen; the region verifies every point within VERIFY_MARGIN_KM of the threshold)."""
+    from mh370nlp.nlp.solver import FitSetup, open_problem_weather
+    from mh370nlp.search.evaluate.screen import screen_time_grid
+    from mh370nlp.search.evaluate.vectorised import VectorisedEvaluator
+    from mh370nlp.search.methods.pipeline import box_lattices, screen_spec
+    from mh370nlp.search.pipeline.region import VERIFY_MARGIN_KM
+    from mh370nlp.search.worker.problem import sweep_problem
+
+    problem = sweep_problem(load_problem(PLETER))
+    weather = open_problem_weather(problem)
+    lattice = box_lattices(problem, ["refined"])["refined"]
+    spec = screen_spec(problem, {"refined": lattice})["refined"]
+    grid = screen_time_grid(FitSetup(problem), spec["fine_until_s"], spec["step_s"])
+    screen = VectorisedEvaluator(problem, weather, time_grid=grid)
+    exact = VectorisedEvaluator(problem, weather)
+    assert screen.rk4_steps < exact.rk4_steps / 5  # the point of the screen
+    flat = np.random.default_rng(2016).choice(lattice.size, 400, replace=False)
+    pts = lattice.points(flat)
+    d = []
+    for fl in np.unique(pts["fl"]):
+        at = pts["fl"] == fl
+        args = (pts["ttt_min"][at], pts["tk_deg"][at], pts["speed"][at], fl)
+        d.append(screen.evaluate(*args)["epsilon_km"] - exact.evaluate(*args)["epsilon_km"])
+    d = np.abs(np.concatenate(d))
+    assert np.all(np.isfinite(d)) and d.max() <= 0.1 < VERIFY_MARGIN_KM
+
+
 @pytest.mark.parametrize("mode", ["great-circle-waypoint", "constant-track-exhaustion-free"])
 def test_a_hypothesis_the_screen_cannot_fly_is_one_line(tmp_path, capsys, mode):
-    """The pipeline and the grid fly (TTT, TK, speed, FL) to exhaustion at t7: other hypotheses are pointed at
-    --method nlp in one line, exit 2, nothing written."""
+    """The pipeline and the exhaustive method fly (TTT, TK, speed, FL) to exhaustion at t7: other hypotheses are
+    pointed at --method nlp in one line, exit 2, nothing written."""
     from mh370nlp.cli.main import main
 
-    for method in ("pipeline", "grid"):
+    for method in ("pipeline", "exhaustive", "grid"):
         out = tmp_path / method
         assert (
             main(["sweep", str(ROOT / "problems" / "modes" / f"{mode}.toml"), "-o", str(out), "--method", method, "-q"])

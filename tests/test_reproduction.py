@@ -169,7 +169,8 @@ def test_descent_obeys_the_weather_policy(tmp_path):
     assert lat7.end_point["lat_deg"] < south
     w = _weather(tmp_path, south_deg=south)
     raised = Solver(replace(base, weather_out_of_domain="raise"), w, fl_fixed=390.0).evaluate(params)
-    assert not raised.success and "leaves the weather grid" in raised.solver["status"]
+    assert not raised.success and raised.solver["outcome"] == "outside-weather"
+    assert "leaves the weather grid" in raised.solver["failure"] and raised.solver["status"] == "evaluated"
     clamped = Solver(replace(base, weather_out_of_domain="clamp"), w, fl_fixed=390.0).evaluate(params)
     assert clamped.success and any("clamped" in x for x in clamped.warnings)
 

@@ -6,19 +6,22 @@ from __future__ import annotations
 
 import json
 import shutil
-import sys
 import time
-import types
 from dataclasses import replace
 
 import pytest
 
+from mh370nlp.core.digest import sha256_file
 from mh370nlp.core.errors import Mh370Error
 from mh370nlp.inputs.problem import Axis, load_problem
 from mh370nlp.results.documents import schema, validate
-from mh370nlp.search import fingerprint, gridmethod, multistart, starts, tables
-from mh370nlp.search.multistart import run_sweep
-from mh370nlp.search.status import STATUSES
+from mh370nlp.search.engine.status import STATUSES
+from mh370nlp.search.methods import exhaustive, multistart, starts
+from mh370nlp.search.methods.multistart import run_sweep
+from mh370nlp.search.outputs import tables
+from mh370nlp.search.worker import fingerprint
+from mh370nlp.search.worker.problem import sweep_problem
+from mh370nlp.search.worker.records import start_id
 
 from .conftest import WEATHER_NC
 from .sweep_setup import PLETER, lines, same_clusters, tiny_problem, tiny_toml
@@ -34,24 +37,24 @@ def tiny_run(tmp_path_factory):
 
 
 # ------------------------------------------------------------------------------------ the grid
-def test_start_grid_ids_bounds_and_fl_groups():
+def test_start_points_ids_bounds_and_fl_groups():
     p = load_problem(PLETER)
-    grid = starts.start_grid(p)
+    grid = starts.start_points(p)
     assert len(grid) == 3 * 3 * 3 * 4 + 2 * 11 * 2 * 2  # refined + discovery
     assert len({s.id for s in grid}) == len(grid)
     fls = [s.params["fl"] for s in grid]
     assert fls == sorted(fls)  # grouped by flight level
-    assert [s.id for s in starts.start_grid(p)] == [s.id for s in grid]  # stable
-    assert {s.box for s in starts.start_grid(p, ["discovery"])} == {"discovery"}
-    eff = starts.sweep_problem(p)
+    assert [s.id for s in starts.start_points(p)] == [s.id for s in grid]  # stable
+    assert {s.box for s in starts.start_points(p, ["discovery"])} == {"discovery"}
+    eff = sweep_problem(p)
     assert (eff.bounds["tk_deg"].lower, eff.bounds["tk_deg"].upper) == (111.0, 471.0)
     assert not eff.bounds["fl"].free and eff.bounds["ttt_min"] == p.bounds["ttt_min"]
-    assert starts.start_id("a", grid[0].params) != starts.start_id("b", grid[0].params)
+    assert start_id("a", grid[0].params) != start_id("b", grid[0].params)
     with pytest.raises(Mh370Error, match="no start box"):
-        starts.start_grid(p, ["nope"])
+        starts.start_points(p, ["nope"])
     bad = replace(p, sweep=replace(p.sweep, starts={"x": {"tk_deg": Axis(100.0, 110.0, 10.0)}}, boxes=("x",)))
     with pytest.raises(Mh370Error, match=r"sweep.starts.x.tk_deg: 100 outside the sweep bounds"):
-        starts.start_grid(bad)
+        starts.start_points(bad)
 
 
 # ------------------------------------------------------------------------- the tiny sweep, -j 1
@@ -253,10 +256,10 @@ def test_setup_id_covers_content_not_paths(tmp_path):
     w2, hs2 = tmp_path / "w.nc", tmp_path / "hs.csv"
     shutil.copy(WEATHER_NC, w2)
     shutil.copy(default_handshakes_path(), hs2)
-    sha_w = fingerprint.file_sha256(WEATHER_NC)
+    sha_w = sha256_file(WEATHER_NC)
     base = fingerprint.setup_id(p, fingerprint.input_files(p, str(WEATHER_NC), sha_w))
     moved = replace(p, handshakes_path=str(hs2))
-    assert fingerprint.setup_id(moved, fingerprint.input_files(moved, str(w2), fingerprint.file_sha256(w2))) == base
+    assert fingerprint.setup_id(moved, fingerprint.input_files(moved, str(w2), sha256_file(w2))) == base
     hs2.write_text(hs2.read_text().replace("18400", "18401"))  # the 7th arc's BTO, one microsecond off
     assert fingerprint.setup_id(moved, fingerprint.input_files(moved, str(w2), sha_w)) != base
     assert fingerprint.setup_id(p, fingerprint.input_files(p, str(WEATHER_NC), "0" * 64)) != base
@@ -276,7 +279,7 @@ def test_resume_after_the_handshake_table_was_edited_is_refused(tmp_path, capsys
     args = ["sweep", str(toml), "-o", str(out), "-j", "1", "-q"]
     assert _main(args) == 0
     doc = json.loads((out / "summary.json").read_text())
-    assert doc["inputs"]["handshakes"] == {"path": str(hs), "sha256": fingerprint.file_sha256(hs)}
+    assert doc["inputs"]["handshakes"] == {"path": str(hs), "sha256": sha256_file(hs)}
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     hs.write_text(hs.read_text().replace("18400", "18401"))
     capsys.readouterr()
@@ -289,7 +292,7 @@ def test_resume_after_the_handshake_table_was_edited_is_refused(tmp_path, capsys
 def test_worker_checks_the_weather_it_opens(tmp_path):
     """A worker that opens a weather file whose content is not the one the sweep hashed stops the run."""
     p = tiny_problem()
-    st = starts.start_grid(p)[0]
+    st = starts.start_points(p)[0]
     inputs = fingerprint.input_files(p, str(WEATHER_NC), "e" * 64).to_dict()
     task = {
         "problem": p,
@@ -399,12 +402,8 @@ def test_dask_workers_see_a_changed_weather_file(tmp_path):
     e1, e2, e3 = (r.solutions[0]["epsilon_km"] for r in (first, second, here))
     assert abs(e1 - e2) > 0.01  # the winds matter
     assert e2 == pytest.approx(e3, abs=1e-6)
-    assert (
-        second.summary["inputs"]["weather"]["sha256"]
-        == fingerprint.file_sha256(w)
-        != first.summary["weather"]["sha256"]
-    )
-    assert second.solutions[0]["weather"]["sha256"] == fingerprint.file_sha256(w)
+    assert second.summary["inputs"]["weather"]["sha256"] == sha256_file(w) != first.summary["weather"]["sha256"]
+    assert second.solutions[0]["weather"]["sha256"] == sha256_file(w)
 
 
 # ------------------------------------------------------------------------------- command line
@@ -415,7 +414,7 @@ def _main(argv):
 
 
 @pytest.mark.slow
-def test_cli_report_and_errors(tiny_run, tmp_path, capsys, monkeypatch):
+def test_cli_report_and_errors(tiny_run, tmp_path, capsys):
     toml = tiny_toml(tmp_path)
     out = tmp_path / "cli"
     assert _main(["sweep", str(toml), "-o", str(out), "-j", "1", "--weather", str(WEATHER_NC), "--method", "nlp"]) == 0
@@ -427,15 +426,11 @@ def test_cli_report_and_errors(tiny_run, tmp_path, capsys, monkeypatch):
     assert _main(["sweep", str(toml), "-o", str(out), "--box", "nope"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("mh370nlp: error:") and "nope" in err[0]
-    monkeypatch.setitem(sys.modules, "mh370nlp.search.grid", None)  # not available: a clear one-line error
-    assert _main(["sweep", str(toml), "-o", str(tmp_path / "g"), "--method", "grid"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "grid method" in err[0]
 
 
 @pytest.mark.slow
-def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
-    """--method grid: a stand-in gridsearch module returning the sweep's solutions gives the same tables."""
+def test_exhaustive_method_writes_the_same_tables(tiny_run, tmp_path):
+    """--method exhaustive: a search (injected) that returns the sweep's solutions gives the same tables."""
     from mh370nlp.results.solution import HandshakeFit, Solution
 
     def to_solution(doc):
@@ -445,7 +440,7 @@ def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
 
     seen = {}
 
-    class GridResult:
+    class Evaluated:
         def __len__(self):
             return 42
 
@@ -453,24 +448,24 @@ def test_grid_method_writes_the_same_tables(tiny_run, tmp_path, monkeypatch):
             seen["threshold_km"] = threshold_km
             return [to_solution(s) for s in tiny_run.solutions]
 
-    def grid_search(problem, weather, box=None):
-        seen["box"] = box
-        return GridResult()
+    def search(problem, weather, *, box, workers, worker_setup):
+        seen["box"], seen["workers"] = box, workers
+        return Evaluated()
 
-    monkeypatch.setitem(sys.modules, "mh370nlp.search.grid", types.SimpleNamespace(grid_search=grid_search))
-    res = gridmethod.run_grid(tiny_problem(), tmp_path / "grid", weather=WEATHER_NC, threshold_km=25.0)
-    assert seen == {"box": "refined", "threshold_km": 25.0}
+    res = exhaustive.run_exhaustive(
+        tiny_problem(), tmp_path / "grid", weather=WEATHER_NC, threshold_km=25.0, jobs=1, search=search
+    )
+    assert seen == {"box": "refined", "workers": 1, "threshold_km": 25.0}
     doc = json.loads((tmp_path / "grid" / "summary.json").read_text())
     validate(doc)
-    assert doc["method"] == "grid" and res.counts["clusters"] == len(tiny_run.clusters)
+    assert doc["method"] == "exhaustive" and res.counts["clusters"] == len(tiny_run.clusters)
     assert doc["counts"]["starts"] == 42 and doc["counts"]["consistent"] == tiny_run.counts["consistent"]
     for name in ("consistent.csv", "flight_levels.csv", "endpoints.geojson"):
         assert (tmp_path / "grid" / name).read_text() == (tiny_run.out_dir / name).read_text()
 
 
 @pytest.mark.slow
-def test_grid_method_with_the_real_grid_search(tmp_path):
-    pytest.importorskip("mh370nlp.search.grid")
+def test_exhaustive_method_with_the_real_search(tmp_path):
     box = {
         "ttt_min": Axis(13.0, 13.5, 0.5),
         "tk_deg": Axis(187.0, 188.0, 1.0),
@@ -478,10 +473,10 @@ def test_grid_method_with_the_real_grid_search(tmp_path):
         "fl": Axis(390.0, 390.0, 10.0),
     }
     problem = replace(tiny_problem(), search={"tiny": box})
-    res = gridmethod.run_grid(problem, tmp_path / "grid", weather=WEATHER_NC, boxes=["tiny"])
+    res = exhaustive.run_exhaustive(problem, tmp_path / "grid", weather=WEATHER_NC, boxes=["tiny"])
     doc = json.loads((tmp_path / "grid" / "summary.json").read_text())
     validate(doc)
-    assert doc["method"] == "grid" and doc["counts"]["starts"] == 8 and res.counts["consistent"] >= 1
+    assert doc["method"] == "exhaustive" and doc["counts"]["starts"] == 8 and res.counts["consistent"] >= 1
     assert len(doc["solutions"]) == doc["counts"]["consistent"]
     assert all(s["epsilon_km"] <= 25.0 for s in doc["solutions"])
     check_geojson(json.loads((tmp_path / "grid" / "endpoints.geojson").read_text()), len(doc["solutions"]))

@@ -18,8 +18,10 @@ import time
 import pytest
 
 from mh370nlp.inputs.problem import load_problem
-from mh370nlp.search import driver, executors, multistart, starts, store
-from mh370nlp.search.multistart import SweepStopped, run_sweep
+from mh370nlp.search.engine import driver, executors, store
+from mh370nlp.search.methods import multistart, starts
+from mh370nlp.search.methods.multistart import run_sweep
+from mh370nlp.search.methods.run import SweepStopped
 
 from . import sweep_faults
 from .conftest import ROOT, WEATHER_NC
@@ -35,7 +37,7 @@ def _main(argv):
 
 
 def _ids(problem):
-    return [s.id for s in starts.start_grid(problem)]
+    return [s.id for s in starts.start_points(problem)]
 
 
 # ------------------------------------------------------------------------------ the generic stage
@@ -103,7 +105,7 @@ def driver_in_process(seen):
 
 
 def test_a_stage_is_stopped_by_an_input_that_changed(tmp_path):
-    from mh370nlp.search.fingerprint import InputChanged
+    from mh370nlp.search.worker.fingerprint import InputChanged
 
     def fn(task):
         if task["n"] == 2:

@@ -220,8 +220,8 @@ def test_open_from_eight_threads_gives_identical_grids(grid):
 def test_local_workers_get_the_grid_without_reading_it(grid):
     """The arrays round-trip exactly, and a pool's workers find the main process's grid in their cache
     (search.worker.worker_weather): no file read, no xarray import."""
-    from mh370nlp.search.executors import LocalPool
-    from mh370nlp.search.worker import worker_weather
+    from mh370nlp.search.engine.executors import LocalPool
+    from mh370nlp.search.worker.cache import worker_weather
     from mh370nlp.weather.grid import WeatherGrid
 
     from .sweep_faults import weather_view

@@ -1,5 +1,5 @@
 """``mh370nlp compare``: a sweep of each flight hypothesis with the joint BTO+BFO fit, and the table that ranks them
-(:mod:`mh370nlp.search.compare`), with one map of every mode's best trajectory."""
+(:mod:`mh370nlp.search.methods.compare`), with one map of every mode's best trajectory."""
 
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def _interrupted(exc, args) -> int:
 def _write_map(comparison, quiet: bool):
     """The map, or one line saying why there is none (the plot extra missing, no mode with a solution); a map an
     earlier run left is removed then: it is not this comparison's."""
-    from ..search.compare import MAP_FILE
+    from ..search.methods.compare import MAP_FILE
 
     path = comparison.out_dir / MAP_FILE
     try:
@@ -52,8 +52,8 @@ def _write_map(comparison, quiet: bool):
 
 
 def _report(comparison, paths, quiet: bool) -> None:
-    from ..search.compare import TABLE, table_rows
-    from ..search.tables import to_text
+    from ..search.methods.compare import TABLE, table_rows
+    from ..search.outputs.tables import to_text
 
     for m in comparison.modes:  # on stderr, -q or not: a result on clamped weather must not pass unseen
         for w in m["warnings"]:
@@ -69,7 +69,7 @@ def _report(comparison, paths, quiet: bool) -> None:
 
 
 def cmd_compare(args) -> int:
-    from ..search.compare import ComparisonInterrupted, prepare, run_comparison
+    from ..search.methods.compare import ComparisonInterrupted, prepare, run_comparison
 
     modes = prepare(args.problems, args.output, weather=args.weather)
     try:

@@ -11,6 +11,7 @@ import sys
 from dataclasses import replace
 
 from ..core.errors import Mh370Error, SolveError
+from ..nlp.outcome import Outcome
 from ..results.io import check_output_path, remove_stale_output
 
 
@@ -47,10 +48,9 @@ def _solve(args, problem):
     sol = solver.solve(start)
     show(sol, args.quiet)
     if not sol.success:
-        raise SolveError(
-            f"IPOPT {sol.solver['status']} after {sol.solver['iterations']} iterations; no solution written"
-            + _hint(problem, sol)
-        )
+        ipopt = f"IPOPT {sol.solver['status']} after {sol.solver['iterations']} iterations"
+        why = f"{sol.solver['failure']} ({ipopt})" if sol.solver.get("failure") else ipopt
+        raise SolveError(f"{why}; no solution written" + _hint(problem, sol))
     return sol
 
 
@@ -84,7 +84,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 
 def _hint(problem, sol) -> str:
-    if problem.fuel_constraint == "hard" and "Infeasible" in str(sol.solver["status"]):
+    if problem.fuel_constraint == "hard" and sol.solver["outcome"] == Outcome.INFEASIBLE:
         return (
             " (fuel exhaustion at t7 cannot be met within the parameter bounds at this FL: try --free fl, "
             "--fuel soft, or --fuel off for the paper's fuel-error validation)"

@@ -1,4 +1,4 @@
-"""``mh370nlp sweep``: the multistart sweep (or the grid method), its report and its output folder."""
+"""``mh370nlp sweep``: the pipeline, the multistart sweep or the exhaustive method, its report and its output folder."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ from ..core.errors import Mh370Error, SolveError
 from .options import add_run_options, number, run_option_parts
 
 EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130; SIGTERM: 143
+METHODS = ("pipeline", "nlp", "exhaustive")
+METHOD_ALIASES = {"grid": "exhaustive"}  # the exhaustive method's name before it had its own
 
 
 def _resume_command(args) -> str:
@@ -52,7 +54,7 @@ def _report(result, args) -> None:
         f"{result.ran} run now, {result.skipped} finished before"
     )
     if result.summary["method"] == "pipeline":
-        from ..search.pipetables import format_pipeline_report
+        from ..search.outputs.pipetables import format_pipeline_report
 
         print(format_pipeline_report(result.summary, top=10))
     else:
@@ -68,18 +70,28 @@ def _report(result, args) -> None:
 
 def cmd_sweep(args) -> int:
     from ..inputs.problem import load_problem
-    from ..search.gridmethod import run_grid
-    from ..search.multistart import SweepInterrupted, run_sweep
-    from ..search.pipeline import run_pipeline
+    from ..search.methods.exhaustive import run_exhaustive
+    from ..search.methods.multistart import run_sweep
+    from ..search.methods.pipeline import run_pipeline
+    from ..search.methods.run import SweepInterrupted
     from .solve import apply_overrides
 
-    if args.method == "grid" and args.dask:
-        raise Mh370Error("--dask is for --method pipeline or nlp (the grid method runs here, -j N in N processes)")
+    args.method = METHOD_ALIASES.get(args.method, args.method)
+    if args.method == "exhaustive" and args.dask:
+        raise Mh370Error(
+            "--dask is for --method pipeline or nlp (the exhaustive method runs here, -j N in N processes)"
+        )
     problem = apply_overrides(load_problem(args.problem), args)
     out = args.output
-    if args.method == "grid":
-        result = run_grid(
-            problem, out, weather=args.weather, boxes=args.box, threshold_km=args.threshold_km, jobs=args.jobs
+    if args.method == "exhaustive":
+        result = run_exhaustive(
+            problem,
+            out,
+            weather=args.weather,
+            boxes=args.box,
+            threshold_km=args.threshold_km,
+            jobs=args.jobs,
+            quiet=args.quiet,
         )
     else:
         run = run_pipeline if args.method == "pipeline" else run_sweep
@@ -112,8 +124,8 @@ def add_sweep_parser(sub) -> None:
         "and of the [sweep.screen] boxes, an NLP polish of each basin, the optimum at every FL of the box, every "
         "grid point with epsilon <= threshold (the consistent region, with fuel errors), the uncertainty of the "
         "optima and the probability along the 7th arc (in worker processes or on a Dask cluster). Re-running "
-        "into the same folder resumes. --method nlp: the NLP from every start of [sweep.starts]; --method grid: "
-        "the forward model at every point of the [search] boxes.",
+        "into the same folder resumes. --method nlp: the NLP from every start of [sweep.starts]; --method "
+        "exhaustive: the forward model at every point of the [search] boxes.",
     )
     s.add_argument("problem", help="problem file (TOML), e.g. problems/pleter2016.toml")
     s.add_argument("-o", "--output", required=True, help="output folder (runs.jsonl, summary.json, tables)")
@@ -124,7 +136,7 @@ def add_sweep_parser(sub) -> None:
         action="extend",
         metavar="NAME",
         help="the region boxes (default: sweep.region); with --method nlp the start boxes (default: sweep.boxes); "
-        "with --method grid the [search] boxes",
+        "with --method exhaustive the [search] boxes",
     )
     s.add_argument(
         "--threshold-km",
@@ -134,10 +146,11 @@ def add_sweep_parser(sub) -> None:
     )
     s.add_argument(
         "--method",
-        choices=("pipeline", "nlp", "grid"),
+        choices=METHODS + tuple(METHOD_ALIASES),
         default="pipeline",
-        help="pipeline: screen, basins, NLP, region and density (default); nlp: the multistart NLP sweep; grid: "
-        "the grid method (mh370nlp.search.grid)",
+        metavar="{" + ",".join(METHODS) + "}",
+        help="pipeline: screen, basins, NLP, region and density (default); nlp: the multistart NLP sweep; "
+        "exhaustive: the forward model at every point of the [search] boxes (grid: the same)",
     )
     s.add_argument("--fuel", choices=("hard", "soft", "off"), default=None, help="fuel exhaustion at t7")
     s.add_argument(

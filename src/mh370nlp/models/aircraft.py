@@ -29,6 +29,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..core import ops
 from ..core.constants import DEG, FT_M, G0_M_S2
 from .atmosphere import (
@@ -216,4 +218,14 @@ class FuelBookkeeping:
         return t7_s - self.t_acars_s
 
 
-__all__ = ["TEMPERATURES", "Aircraft", "FT_M", "FuelBookkeeping", "isa_density_kg_m3"]
+def fuel_confirmed(fuel_error_pct, within_pct: float):
+    """The fuel-confirmed rule: a fuel error (per cent of :meth:`FuelBookkeeping.fuel_error_base_s`) within
+    ``within_pct`` either way (the problem's ``fuel.confirmed_within_pct``).  A number gives a ``bool``, an array a
+    boolean array; a missing error (``None``, NaN) is not confirmed."""
+    pct = np.asarray(np.nan if fuel_error_pct is None else fuel_error_pct, dtype=float)
+    with np.errstate(invalid="ignore"):
+        ok = np.abs(pct) <= within_pct
+    return bool(ok) if ok.ndim == 0 else ok
+
+
+__all__ = ["TEMPERATURES", "Aircraft", "FT_M", "FuelBookkeeping", "fuel_confirmed", "isa_density_kg_m3"]

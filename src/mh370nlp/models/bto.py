@@ -153,3 +153,17 @@ def arc_distance_m(
         x = x + (rng - r_arc) / slope
         lat, lon = geodesy.rhumb_step(lat_deg, lon_deg, 0.0, bearing, x)
     return x
+
+
+def epsilon(d, axis: int | None = None):
+    """The optimal-search paper's inconsistency epsilon = sqrt(sum d_i^2) of the arc distances d_i (in the unit
+    of ``d``).  ``d``: a sequence of distances, one per fitted arc (numbers, NumPy arrays broadcast together, or
+    CasADi scalars); or with ``axis`` an array whose ``axis`` runs over the arcs (e.g. ``(n, arcs)``, ``axis=-1``).
+    Both backends."""
+    if axis is not None:
+        a = np.asarray(d, dtype=float)
+        return np.sqrt(np.sum(a * a, axis=axis))
+    total = 0.0
+    for v in d:
+        total = total + v * v
+    return ops.sqrt(total)

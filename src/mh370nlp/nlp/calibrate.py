@@ -26,6 +26,7 @@ import numpy as np
 
 from ..core.errors import DataFileError, Mh370Error
 from ..inputs.problem import PARAMS, Problem
+from ..models import bto
 from ..models.aircraft import Aircraft
 from ..models.integrate import rk4
 from .solver import FitSetup, open_problem_weather
@@ -150,7 +151,7 @@ class FuelErrorModel:
         for i in range(len(self.rows)):
             states = [X[i, :, k] for k in self.obs_node]
             d = self.residuals.arc_distances_km(states, list(self.rows.params[i]))
-            out.append(math.sqrt(sum(float(v) ** 2 for v in d)))
+            out.append(float(bto.epsilon([float(v) for v in d])))
         return np.array(out)
 
 

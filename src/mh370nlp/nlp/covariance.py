@@ -9,7 +9,7 @@ The likelihood
     ``"arc-distance"`` fits sum d_i^2 in km^2, which is not a likelihood; its optima get the covariance of the
     BTO residuals over sigma_BTO -- i.e. each arc distance measured against the distance that sigma_BTO
     implies there (a BTO error of 29 us moves the arc by about 4-5 km).  The same residuals weight the
-    trajectories of the search's density along the 7th arc (:mod:`mh370nlp.search.density`).
+    trajectories of the search's density along the 7th arc (:mod:`mh370nlp.search.pipeline.density`).
 The covariance
     ``C = (J^T J)^-1`` over the free parameters (those whose bounds differ: TTT, TK and the speed when FL is
     held fixed, the mode's other parameters, the exhaustion time when it is free, plus the BFO bias when it is
@@ -43,7 +43,8 @@ import numpy as np
 from ..models import bto, geodesy
 from ..models.atmosphere import fl_to_m
 from .objective import Observation, Residuals
-from .transcription import IPOPT_SUCCESS, TrajectoryNLP
+from .outcome import Outcome
+from .transcription import TrajectoryNLP
 
 LIKELIHOOD_KIND = {"arc-distance": "bto", "bto": "bto", "bto+bfo": "bto+bfo"}
 BIAS = "bfo_bias_hz"
@@ -209,7 +210,7 @@ def end_point_jacobian(nlp: TrajectoryNLP, q: np.ndarray, columns, x_ex: np.ndar
 # ---------------------------------------------------------------------------------------------- the section
 def is_optimum(result) -> bool:
     """Whether a run is an IPOPT optimum (a forward evaluation is not)."""
-    return bool(result.success) and result.iterations > 0 and str(result.status).split(";")[0] in IPOPT_SUCCESS
+    return result.outcome == Outcome.SOLVED
 
 
 def uncertainty_section(traj, problem, arc7=None) -> dict[str, Any] | None:

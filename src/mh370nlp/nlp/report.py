@@ -20,6 +20,7 @@ from ..core.errors import WeatherDomainError
 from ..core.timebase import format_clock, format_utc
 from ..core.version import __version__
 from ..models import bfo, bto, geodesy
+from ..models.aircraft import fuel_confirmed
 from ..models.atmosphere import (
     fl_to_m,
     isa_pressure_hpa_from_fl,
@@ -30,6 +31,7 @@ from ..models.atmosphere import (
 from ..results.io import json_safe
 from ..results.solution import HandshakeFit, Solution
 from .covariance import uncertainty_section
+from .outcome import Outcome
 from .trajectory import Trajectory
 
 OUTSIDE_WEATHER = "trajectory leaves the weather grid"
@@ -172,13 +174,13 @@ def rms(values: Iterable[float]) -> float:
 def epsilon_km(ctx: FitContext, fits: list[HandshakeFit]) -> float:
     """sqrt(sum d_i^2) over the handshakes fitted by their BTO."""
     d = [h.arc_distance_km for h in fits if h.name in ctx.bto_names and h.arc_distance_km is not None]
-    return math.sqrt(sum(v * v for v in d))
+    return float(bto.epsilon(d))
 
 
 def epsilon_no_wind_km(traj: Trajectory) -> float:
     """epsilon of the same parameters with the winds switched off (temperature kept)."""
     d = traj.nlp.residuals.arc_distances_km(traj.calm_points())
-    return math.sqrt(sum(float(v) ** 2 for v in d))
+    return float(bto.epsilon([float(v) for v in d]))
 
 
 # ---------------------------------------------------------------------------------- sections
@@ -242,7 +244,7 @@ def fuel_section(ctx: FitContext, traj: Trajectory) -> dict:
             "fuel_error_pct": err_pct,
             "fuel_error_base_s": base_s,
             "fuel_error_sign": "predicted exhaustion minus the hypothesis's: negative when the tanks run dry first",
-            "fuel_confirmed": bool(math.isfinite(err_pct) and abs(err_pct) <= prob.fuel_confirmed_pct),
+            "fuel_confirmed": fuel_confirmed(err_pct, prob.fuel_confirmed_pct),
             "confirmed_within_pct": prob.fuel_confirmed_pct,
             "flight_time_s": traj.t7_s - prob.t0_s,
             "zero_fuel_mass_kg": model.aircraft.zero_fuel_mass_kg,
@@ -318,6 +320,8 @@ def solver_section(traj: Trajectory) -> dict:
     res, nlp = traj.result, traj.nlp
     return {
         "status": res.status,
+        "outcome": res.outcome,
+        **({"failure": res.failure} if res.failure else {}),
         "success": res.success,
         "iterations": res.iterations,
         "solve_time_s": res.wall_time_s,
@@ -387,7 +391,7 @@ def build_solution(ctx: FitContext, traj: Trajectory) -> Solution:
     """The :class:`Solution` of a run: every section computed from the trajectory."""
     warn_list, failure = check_domain(ctx, traj)
     if failure is not None:
-        traj.result = replace(traj.result, success=False, status=f"{traj.result.status}; {failure}")
+        traj.result = replace(traj.result, success=False, outcome=Outcome.OUTSIDE_WEATHER, failure=failure)
     res = traj.result
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

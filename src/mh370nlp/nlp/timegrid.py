@@ -15,7 +15,7 @@ t7 (the optimal-search paper's assumption), a given clock time, or a decision va
 
 ``obs_node[i]`` is the fixed node of the i-th observation, or :data:`AT_END` for the one at ``t_b`` (read off the
 end of the descent, or of the tail when there is no descent).  The NLP (:mod:`mh370nlp.nlp.transcription`) and
-the vectorised grid search (:mod:`mh370nlp.search.grid`) integrate on the same :class:`TimeGrid`.
+the vectorised evaluator (:mod:`mh370nlp.search.evaluate.vectorised`) integrate on the same :class:`TimeGrid`.
 """
 
 from __future__ import annotations

@@ -43,9 +43,9 @@ from ..models.dynamics import FlightModel
 from .functions import gauss_newton_hessian, rk4_function
 from .glide import Glide, glide_to_sea
 from .objective import Residuals, cruise_point, glide_point
+from .outcome import Outcome, ipopt_outcome
 from .timegrid import AT_END, TimeGrid
 
-IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 NG = 4  # descent state: lat_deg, lon_deg, h_m, dist_m
 NQ = 5  # descent parameters: heading0_deg, turn_rate_deg_s, mass_kg, t_start_s, sink_m_s
 
@@ -80,7 +80,8 @@ class TranscriptionOptions:
 
 @dataclass
 class NlpResult:
-    """What one IPOPT run (or one forward evaluation) returns: numbers only."""
+    """What one IPOPT run (or one forward evaluation) returns: numbers, IPOPT's return status and the
+    :class:`~mh370nlp.nlp.outcome.Outcome` (``failure``: why a check after IPOPT failed it, one line)."""
 
     success: bool
     status: str
@@ -94,6 +95,8 @@ class NlpResult:
     descent_x: np.ndarray  # (4, k_descent) at the fitted descent's nodes
     start: dict = field(default_factory=dict)
     bfo_bias_hz: float = BFO_BIAS_HZ
+    outcome: Outcome = Outcome.SOLVED
+    failure: str | None = None
 
     @property
     def x_ex(self) -> np.ndarray:
@@ -538,10 +541,12 @@ class TrajectoryNLP:
         wall = time.perf_counter() - t
         st = solver.stats()
         status = str(st.get("return_status", "unknown"))
+        outcome = ipopt_outcome(status, bool(st.get("success", False)))
         return self._result(
             np.array(sol["x"]).ravel(),
-            success=bool(st.get("success", False)) and status in IPOPT_SUCCESS,
+            success=outcome.success,
             status=status,
+            outcome=outcome,
             iterations=int(st.get("iter_count", -1)),
             wall_time_s=wall,
             objective=float(sol["f"]),
@@ -559,6 +564,7 @@ class TrajectoryNLP:
             w,
             success=True,
             status=status,
+            outcome=Outcome.EVALUATED,
             iterations=0,
             wall_time_s=0.0,
             objective=0.0,

@@ -8,7 +8,6 @@ normalised by :func:`mh370nlp.weather.normalise.normalise` into a :class:`~mh370
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import re
 import threading
@@ -17,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..core.digest import sha256_file
 from ..core.errors import DataFileError
 from .grid import WeatherGrid, check_options
 
@@ -60,29 +60,14 @@ def open_weather(
     """
     path = Path(path)
     check_options(method, out_of_domain)
-    digest = _sha256(path)
+    digest = sha256_file(path)
     if sha256 is not None and digest != sha256.strip().lower():
         raise DataFileError(path, f"changed since its digest {sha256[:12]}... was taken (now {digest[:12]}...)")
     ds = _read_dataset(path)
     # The digest must be that of the bytes parsed: a file replaced while it was read is refused.
-    if _sha256(path) != digest:
+    if sha256_file(path) != digest:
         raise DataFileError(path, "changed while it was being read")
     return WeatherGrid.from_dataset(ds, path=path, sha256=digest, method=method, out_of_domain=out_of_domain)
-
-
-def _sha256(path: Path) -> str:
-    if not path.exists():
-        raise DataFileError(path, "file not found")
-    if not path.is_file():
-        raise DataFileError(path, "not a file")
-    h = hashlib.sha256()
-    try:
-        with path.open("rb") as f:
-            for chunk in iter(lambda: f.read(1 << 20), b""):
-                h.update(chunk)
-    except OSError as exc:
-        raise DataFileError(path, f"cannot read: {exc.strerror or exc}") from None
-    return h.hexdigest()
 
 
 def _first_line(exc: BaseException) -> str:

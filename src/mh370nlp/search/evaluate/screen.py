@@ -1,0 +1,205 @@
+"""The vectorised evaluations of the pipeline: the screen's integrator, and the task functions that evaluate a
+batch of trajectories on a worker.
+
+Two integrators of the same physics (:class:`mh370nlp.search.evaluate.vectorised.VectorisedEvaluator`: the NLP's
+flight model, start state and residuals, in NumPy, many trajectories at once):
+
+``"exact"``
+    the NLP's own time grid (RK4 steps of at most ``solver.max_step_s``): a trajectory's epsilon is the NLP's
+    forward simulation of it, as ``--method exhaustive`` computes it.  The consistent points are verified with it
+    (:func:`exact_task`, which runs the NLP's CasADi simulation: cheaper than NumPy for a few hundred points).
+``"screen"``
+    :func:`screen_time_grid`: the NLP's step from the radar fix until the turn is flown (the latest turn of the
+    box, plus the time the largest turn of the box takes), then steps of ``sweep.screen_step_s`` (300 s) on the
+    straight cruise; about 10 times fewer steps.  On the refined box of pleter2016 its epsilon is within 0.1 km
+    of the exact one (``tests/test_pipeline.py`` checks it); the screen, the region's flood fill and the density
+    use it.
+
+A batch may mix flight levels (the weather is then looked up in 4-D; one FL per batch uses the faster
+partially evaluated kernel).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+
+from ...core.constants import DEG, G0_M_S2
+from ...inputs.problem import PARAMS, Problem
+from ...models.bto import epsilon
+from ...nlp.timegrid import TimeGrid
+from ...results.io import json_safe
+from ..engine.tasks import task_function
+from ..worker.cache import evaluator_for, problem_for, solver_for
+
+SCREEN_SUBSTEPS = 5  # RK4 steps per shooting interval of the screen's time grid
+TAS_MAX_M_S = 320.0  # above any subsonic cruise: the slowest turn rate the turn's duration is bounded by
+FIELDS = (
+    "epsilon_km",
+    "chi2",
+    "d_km",
+    "lat_deg",
+    "lon_deg",
+    "lat7_deg",
+    "lon7_deg",
+    "fuel_t7_kg",
+    "fuel_error_extrapolated_s",
+    "left_grid",
+)
+
+
+def turn_allowance_s(problem: Problem, tk_deg: np.ndarray) -> float:
+    """An upper bound of the time from the start of the turn until the track holds TK, over the TKs ``tk_deg``:
+    the largest turn at the slowest rate, plus the roll-in (logistic) and roll-out (tanh) tails."""
+    omega_deg_s = G0_M_S2 * math.tan(problem.bank_deg * DEG) / TAS_MAX_M_S / DEG
+    angle = float(np.max(np.abs(np.asarray(tk_deg, dtype=float) - problem.track0_deg)))
+    return angle / omega_deg_s + 20.0 * problem.roll_in_s + 20.0 * problem.roll_out_deg / omega_deg_s
+
+
+def screen_time_grid(setup, fine_until_s: float, step_s: float) -> TimeGrid:
+    """The screen's time grid of a :class:`~mh370nlp.nlp.solver.FitSetup`: RK4 steps of at most
+    ``solver.max_step_s`` until ``fine_until_s``, of at most ``step_s`` after; a node at every observation."""
+    fine = float(setup.options.max_step_s)
+    t0, t7 = setup.time_grid.t0_s, setup.time_grid.t7_s
+    obs = [o.time_s for o in setup.observations]
+    events = sorted({t0, *obs, t7, *([fine_until_s] if t0 < fine_until_s < t7 else [])})
+    nodes, at = [events[0]], {events[0]: 0}
+    for a, b in zip(events[:-1], events[1:], strict=True):
+        h = fine if b <= fine_until_s + 1e-6 else max(step_s, fine)
+        k = max(1, math.ceil((b - a) / (SCREEN_SUBSTEPS * h) - 1e-9))
+        nodes.extend(a + (b - a) * np.arange(1, k + 1) / k)
+        at[b] = len(nodes) - 1
+    arr = np.array(nodes)
+    arr.setflags(write=False)
+    return TimeGrid(arr, SCREEN_SUBSTEPS, tuple(at[t] for t in obs), t7, (t7, t7), 0, t7, 0)  # exhaustion at t7
+
+
+def integrator_spec(problem: Problem, ttt_max_min: float, tk_deg, step_s: float) -> dict[str, float]:
+    """The screen integrator of a set of boxes (a plain dict: part of a task and of its id)."""
+    fine_until = problem.t0_s + 60.0 * float(ttt_max_min) + turn_allowance_s(problem, tk_deg)
+    return {"kind": "screen", "fine_until_s": round(fine_until, 3), "step_s": float(step_s)}
+
+
+def _build_evaluator(spec: dict[str, Any]):
+    from .vectorised import VectorisedEvaluator
+
+    def build(problem, weather):
+        from ...nlp.solver import FitSetup
+
+        if spec["kind"] == "exact":
+            return VectorisedEvaluator(problem, weather)
+        tg = screen_time_grid(FitSetup(problem), spec["fine_until_s"], spec["step_s"])
+        return VectorisedEvaluator(problem, weather, time_grid=tg)
+
+    return build
+
+
+def _pack(out: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The per-point arrays of an evaluation as lists (JSON: NaN as None)."""
+    return {k: json_safe(np.asarray(out[k]).tolist()) for k in FIELDS}
+
+
+@task_function
+def evaluate_task(task: dict) -> tuple[dict, dict]:
+    """Evaluate a batch of trajectories (``task["points"]``: a list per parameter, internal names) with the
+    integrator ``task["integrator"]``; the payload holds :data:`FIELDS` per point (lists)."""
+    problem = problem_for(task)
+    spec = task["integrator"]
+    ev = evaluator_for(task, problem, repr(sorted(spec.items())), _build_evaluator(spec))
+    pts = task["points"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = ev.evaluate(*(np.asarray(pts[k], dtype=float) for k in PARAMS))
+    return {"n_points": len(pts["fl"])}, {"flat": task.get("flat"), "values": _pack(out)}
+
+
+@task_function
+def exact_task(task: dict) -> tuple[dict, dict]:
+    """The exact (NLP) forward simulation of a batch of points: epsilon, arc distances, chi^2, the t7 state, the
+    end point E of the glide and the extrapolated fuel error (linear from t7) per point."""
+    from ...nlp.trajectory import Trajectory
+    from .likelihood import Likelihood
+
+    problem = problem_for(task)
+    pts = task["points"]
+    solver = solver_for(task, problem, pts["fl"][0])
+    nlp = solver.nlp
+    like = Likelihood(solver.setup)
+    clamp = solver.weather.with_policy("clamp")
+    rows: dict[str, list] = {
+        k: []
+        for k in (
+            "epsilon_km",
+            "chi2",
+            "d_km",
+            "lat7_deg",
+            "lon7_deg",
+            "end_lat_deg",
+            "end_lon_deg",
+            "fuel_t7_kg",
+            "fuel_error_extrapolated_s",
+            "left_grid",
+        )
+    }
+    t7 = nlp.time_grid.t7_s
+    for i in range(len(pts["fl"])):
+        p = np.array([float(pts[k][i]) for k in nlp.model.param_names])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = nlp.evaluate(p)
+            traj = Trajectory(nlp, res)
+            points = nlp.points_of(p, res.nodes_x, res.tail_x, res.descent_x, traj.glide_q)
+            d = np.array([float(v) for v in nlp.residuals.arc_distances_km(points)])
+            chi2 = float(like.chi2(points))
+            x7 = res.x_ex
+            burn = -float(nlp.model.rates(t7, list(x7), list(p), clamp)[3])
+            end = traj.glide.end
+            X = traj.powered_x
+        rows["epsilon_km"].append(float(epsilon(d, axis=-1)))
+        rows["chi2"].append(chi2)
+        rows["d_km"].append(d.tolist())
+        rows["lat7_deg"].append(float(x7[0]))
+        rows["lon7_deg"].append(float(x7[1]))
+        rows["end_lat_deg"].append(float(end[0]))
+        rows["end_lon_deg"].append(float(end[1]))
+        rows["fuel_t7_kg"].append(1000.0 * float(x7[3]))
+        rows["fuel_error_extrapolated_s"].append(float(x7[3]) / burn if burn > 0 else None)
+        t = traj.powered_t_s
+        rows["left_grid"].append(bool(np.any(solver.weather.outside(t, _p_hpa(p[3]), X[0], X[1]))))
+    return {"n_points": len(pts["fl"])}, {"flat": task.get("flat"), "values": json_safe(rows)}
+
+
+def _p_hpa(fl: float) -> float:
+    from ...models.atmosphere import isa_pressure_hpa_from_fl
+
+    return float(isa_pressure_hpa_from_fl(fl))
+
+
+def _floats(x) -> np.ndarray:
+    """A (nested) list of numbers with None for NaN, as floats."""
+    a = np.array(x, dtype=object)
+    a[np.equal(a, None)] = np.nan
+    return a.astype(float)
+
+
+def join_parts(batch: dict, fields) -> dict[str, np.ndarray]:
+    """The values of a batch's chunks in order (``batch``: ``n`` chunks of ``size`` points, ``parts`` their
+    payloads); a failed chunk's points are NaN (not consistent, no mass)."""
+    n_total = int(batch["points"]["fl"].size)
+    parts = [batch["parts"].get(c) for c in range(batch["n"])]
+    arcs = next((len(p["values"]["d_km"][0]) for p in parts if p and p["values"].get("d_km")), 1)
+    out: dict[str, list] = {k: [] for k in fields}
+    for c, part in enumerate(parts):
+        n = min(batch["size"], n_total - c * batch["size"])
+        for k in fields:
+            if part is None:
+                fill = np.zeros(n, dtype=bool) if k == "left_grid" else np.full((n, arcs) if k == "d_km" else n, np.nan)
+                out[k].append(fill)
+            elif k == "left_grid":
+                out[k].append(np.asarray(part["values"][k], dtype=bool))
+            else:
+                out[k].append(_floats(part["values"][k]))
+    return {k: np.concatenate(v) for k, v in out.items()}

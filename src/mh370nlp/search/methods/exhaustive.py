@@ -1,0 +1,181 @@
+"""The exhaustive method behind ``mh370nlp sweep --method exhaustive``: the forward model at every point of each
+search box (the optimal-search paper's complete search, its refined box of 42 240 trajectories), vectorised
+(:mod:`mh370nlp.search.evaluate.vectorised`), and the consistent points written like a sweep's solutions (the
+summary and the tables).
+
+The baseline the NLP and the pipeline are measured against: every point is the NLP's own forward simulation of
+it, and every consistent point's solution is the NLP's (:meth:`~mh370nlp.search.evaluate.evaluation.Evaluation.
+solutions`).  It computes in this process and in local worker processes (``-j N``; not on Dask).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...core.errors import Mh370Error, ProblemFileError
+from ...inputs.problem import PARAMS, Problem
+from ...results.io import json_safe
+from ...weather import WeatherGrid
+from ..engine.driver import StageRun
+from ..engine.executors import Backend
+from ..engine.status import Status
+from ..engine.store import Streams
+from ..evaluate.evaluation import AXIS_NAMES, Evaluation
+from ..evaluate.vectorised import check_vectorised_hypothesis, evaluate_points
+from ..outputs.summary import SweepResult, build_summary, weather_info, write_outputs
+from ..worker.problem import sweep_problem, sweep_settings
+from ..worker.records import optimum_record, start_id
+from .run import Method, Outputs, Run, run_method
+
+
+def box_axes(problem: Problem, box: str = "refined") -> dict[str, np.ndarray]:
+    """The axes (:data:`AXIS_NAMES` order) of the search box ``box`` of a problem file; without an FL axis
+    the box is at the problem's FL."""
+    if box not in problem.search:
+        have = ", ".join(sorted(problem.search)) or "none"
+        raise Mh370Error(f"{problem.path}: no [search.{box}] box (boxes: {have})")
+    axes_in = problem.search[box]
+    names = {"ttt_min": "ttt_min", "tk_deg": "tk_deg", "speed": problem.speed_key, "fl": "fl"}
+    out = {}
+    for k in AXIS_NAMES:
+        if names[k] in axes_in:
+            out[k] = np.asarray(axes_in[names[k]].values(), dtype=float)
+        elif k == "fl":
+            out[k] = np.array([float(problem.fl)])
+        else:
+            raise Mh370Error(f"{problem.path}: [search.{box}] has no axis {names[k]}")
+    return out
+
+
+def exhaustive_search(
+    problem: Problem,
+    weather: WeatherGrid | str | Path | None = None,
+    *,
+    box: str = "refined",
+    chunk_size: int = 8192,
+    progress: Callable[[int, int], Any] | None = None,
+    weather_eval: str = "fast",
+    workers: int = 1,
+    worker_setup: tuple | None = None,
+) -> Evaluation:
+    """The forward model at every point of the problem file's search box ``box`` (``[search.<box>]``).
+
+    Trajectories are integrated together, one chunk of at most ``chunk_size`` points of one FL at a time.
+    ``progress(n_done, n_total)`` is called at the start and after each chunk.  ``workers > 1`` runs the chunks
+    in that many spawned processes (each builds its own evaluator), started with ``worker_setup``
+    (:func:`~mh370nlp.search.evaluate.vectorised.evaluate_points`).  ``weather_eval``: ``"fast"`` or ``"uvt"``
+    (:mod:`mh370nlp.search.evaluate.vectorised`)."""
+    axes = box_axes(problem, box)
+    mesh = np.meshgrid(*(axes[k] for k in AXIS_NAMES), indexing="ij")
+    points = {k: m.ravel() for k, m in zip(AXIS_NAMES, mesh, strict=True)}
+    res = evaluate_points(
+        problem,
+        weather,
+        points,
+        chunk_size=chunk_size,
+        progress=progress,
+        weather_eval=weather_eval,
+        workers=workers,
+        worker_setup=worker_setup,
+    )
+    res.axes = axes
+    res.meta["box"] = box
+    return res
+
+
+def _record(problem: Problem, box: str, d: dict) -> dict:
+    params = {k: _param(d, problem, k) for k in PARAMS}
+    return {
+        "id": start_id(box, params),
+        "box": box,
+        "status": Status.OK if d["success"] else Status.SOLVER_FAILED,
+        "success": d["success"],
+        "epsilon_km": d["epsilon_km"],
+        "optimum": optimum_record(params, problem.speed_key),
+    }
+
+
+def _param(doc: dict, problem: Problem, k: str) -> float:
+    p = doc["parameters"]
+    return float(p["tk_unwrapped_deg"] if k == "tk_deg" else p[problem.param_key(k)])
+
+
+class Exhaustive(Method):
+    """The exhaustive method as a method of the run skeleton: it computes in this process (``search``: the
+    search of one box, :func:`exhaustive_search`)."""
+
+    name = "exhaustive"
+    engine = False
+
+    def __init__(self, boxes: Iterable[str] | None, threshold_km: float | None, search: Callable[..., Any]):
+        self.boxes_given = tuple(boxes) if boxes else None
+        self.threshold_given = threshold_km
+        self.search = search
+
+    def settings(self, problem: Problem) -> Problem:
+        check_vectorised_hypothesis(problem, "the exhaustive method")
+        sw = sweep_settings(problem)
+        self.threshold_km = float(sw.threshold_km if self.threshold_given is None else self.threshold_given)
+        boxes = self.boxes_given or tuple(problem.search)
+        if not boxes:
+            raise ProblemFileError(problem.path, "search", "no search box for --method exhaustive (add [search.NAME])")
+        for b in boxes:
+            if b not in problem.search:
+                raise Mh370Error(f"--box {b}: no search box {b!r} in [search] (have: {', '.join(problem.search)})")
+        self.boxes = boxes
+        return problem
+
+    def compute(self, run: Run, workers: int, worker_setup: tuple) -> str:
+        eff = sweep_problem(run.problem)
+        self.records, self.docs, self.points = [], {}, 0
+        for box in self.boxes:
+            res = self.search(eff, run.weather, box=box, workers=workers, worker_setup=worker_setup)
+            self.points += len(res)
+            for sol in res.solutions(eff, run.weather, self.threshold_km):
+                d = json_safe(sol.to_dict())
+                self.records.append(_record(run.problem, box, d))
+                self.docs[self.records[-1]["id"]] = d
+        return "in-process" if workers == 1 else f"{workers} spawn worker processes"
+
+    def outputs(self, run: Run, streams: Streams | None, stage_run: StageRun | None) -> Outputs:
+        n = self.points
+        summary = build_summary(
+            run.problem,
+            method=self.name,
+            weather=weather_info(run.weather, run.inputs.weather.path),
+            inputs=run.inputs,
+            boxes=self.boxes,
+            threshold_km=self.threshold_km,
+            records=self.records,
+            solution_docs=self.docs,
+            n_starts=len(self.records),
+            setup=run.setup,
+            keep_all=True,
+            counts_update={"starts": n, "done": n, "succeeded": n, "failed": 0, "pending": 0},
+        )
+        return Outputs(summary, self.records, write_outputs(run.out, summary), ran=n)
+
+
+def run_exhaustive(
+    problem: Problem | str | Path,
+    out_dir: str | Path,
+    *,
+    weather: str | Path | None = None,
+    boxes: Iterable[str] | None = None,
+    threshold_km: float | None = None,
+    jobs: int | None = None,
+    quiet: bool = True,
+    search: Callable[..., Any] = exhaustive_search,
+) -> SweepResult:
+    """The consistent points of each search box (default: every ``[search]`` box), written like a sweep's.
+    ``solutions`` (and the tables) hold every consistent point; ``clusters`` groups neighbouring points (within
+    ``cluster_tol``).  ``counts.starts`` is the number of points evaluated.  ``jobs``: local worker processes
+    (default: one per CPU; 1 runs in this process).  ``search(problem, weather, box=, workers=, worker_setup=)``:
+    the search of one box, an :class:`~mh370nlp.search.evaluate.evaluation.Evaluation` (default
+    :func:`exhaustive_search`)."""
+    method = Exhaustive(boxes, threshold_km, search)
+    return run_method(method, problem, out_dir, weather=weather, backend=Backend(jobs), quiet=quiet)

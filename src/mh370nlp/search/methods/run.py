@@ -1,0 +1,200 @@
+"""The run skeleton every search method shares (:func:`run_method`), written once:
+
+    load -> settings -> inputs -> setup id -> lock -> weather -> weather hand-off to workers -> streams
+         -> executor -> signals -> run -> outputs
+
+A method (:class:`Method`) says only what is its own: its settings (the problem as it runs it, and the checks that
+need no input file), its tasks (a :class:`~mh370nlp.search.engine.driver.Stage`) or, for a method that computes
+in this process, its computation, and its outputs.  The skeleton decides the rest in one place: the setup id,
+the lock on the output folder, the weather (opened once, handed to local workers as arrays), the streams, the
+executor and how many workers it runs (:class:`~mh370nlp.search.engine.executors.Backend`: a stage that splits
+its work among the workers splits it for exactly that many), Ctrl-C and SIGTERM.  Ctrl-C and SIGTERM raise
+:class:`SweepInterrupted`, a fault that stops the run :class:`SweepStopped`, both after writing what finished.
+
+A new method (a posterior, say) is a subclass of :class:`Method` and one call of :func:`run_method`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from ...core.errors import Mh370Error
+from ...inputs.problem import Problem, load_problem
+from ..engine.driver import Stage, StageRun, run_stage
+from ..engine.executors import Backend
+from ..engine.store import FolderLock, Streams
+from ..outputs.summary import SweepResult
+from ..worker.cache import remember_weather, worker_weather
+from ..worker.fingerprint import InputFiles, open_inputs, setup_id
+from ..worker.problem import sweep_problem
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM during a run: what finished is kept (and summarised); ``result`` says how far it got,
+    ``signum`` which signal stopped it."""
+
+    def __init__(self, result: SweepResult, signum: int):
+        super().__init__(f"interrupted after {result.counts['done']} of {result.counts['starts']} starts")
+        self.result = result
+        self.signum = signum
+
+
+class SweepStopped(Mh370Error):
+    """A fault stopped the run (an input changed, the cluster went away): what finished is kept and summarised
+    (``interrupted``); re-running resumes."""
+
+    def __init__(self, message: str, result: SweepResult):
+        super().__init__(message)
+        self.result = result
+
+
+def problem_overrides(problem: Problem) -> dict[str, Any]:
+    """The fields in which ``problem`` differs from its file (what a worker applies after loading the file)."""
+    base = load_problem(Path(problem.path).resolve())
+    return {
+        f.name: getattr(problem, f.name) for f in fields(Problem) if getattr(problem, f.name) != getattr(base, f.name)
+    }
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a method: the problem as it runs it, the output folder, the weather grid and the inputs by
+    content, the setup id, where the tasks run, and ``base``: the arguments every task carries (the problem
+    itself in this process, else its file's overrides; the inputs; the setup)."""
+
+    problem: Problem
+    out: Path
+    weather: Any
+    inputs: InputFiles
+    setup: str
+    backend: Backend
+    base: dict[str, Any]
+    t_start: float
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """What a method wrote: the summary document, the records it summarises, the files; ``ran``: (a method that
+    computes in this process) how many points it computed."""
+
+    summary: dict[str, Any]
+    records: list[dict]
+    paths: list[Path]
+    ran: int = 0
+
+
+class Method:
+    """A search method (see the module doc).  ``engine``: its tasks run on the executor (else it computes in
+    this process, :meth:`compute`); ``records``, ``payloads``, ``payload_key``: its streams."""
+
+    name = "method"
+    engine = True
+    records = "runs.jsonl"
+    payloads = "solutions.jsonl"
+    payload_key = "solution"
+
+    def settings(self, problem: Problem) -> Problem:
+        """The problem as the method runs it; the faults that need no input file raise here."""
+        return problem
+
+    def n_tasks(self, run: Run) -> int | None:
+        """How many tasks the run has (at most one local worker each), ``None`` when not known before it runs."""
+        return None
+
+    def stage(self, run: Run, workers: int) -> Stage:
+        """The tasks of the run, for ``workers`` workers."""
+        raise NotImplementedError
+
+    def compute(self, run: Run, workers: int, worker_setup: tuple[Callable, tuple]) -> str:
+        """(a method that computes in this process) The computation, with ``workers`` local processes started
+        with ``worker_setup`` (the weather handed to them); returns where it ran (a message's words)."""
+        raise NotImplementedError
+
+    def outputs(self, run: Run, streams: Streams | None, stage_run: StageRun | None) -> Outputs:
+        """Write the summary and the tables of what the run (and the runs before it) finished."""
+        raise NotImplementedError
+
+    def stopped(self, result: SweepResult, why: Exception) -> str:
+        """The message of a run a fault stopped."""
+        return f"{why}; what finished is kept in {result.out_dir}"
+
+
+def task_base(problem: Problem, inputs: InputFiles, setup: str, in_process: bool) -> dict[str, Any]:
+    """The arguments every task carries: in this process the problem as the sweep solves it, else the
+    overrides of its file (a worker loads the file and checks it is the one hashed); the inputs; the setup."""
+    return {
+        "problem": sweep_problem(problem) if in_process else None,
+        "overrides": {} if in_process else problem_overrides(problem),
+        "inputs": inputs.to_dict(),
+        "setup": setup,
+    }
+
+
+def run_method(
+    method: Method,
+    problem: Problem | str | Path,
+    out_dir: str | Path,
+    *,
+    weather: str | Path | None = None,
+    backend: Backend | None = None,
+    retry_failed: bool = False,
+    quiet: bool = False,
+    progress: bool | None = None,
+    log: Callable[[str], None] | None = None,
+) -> SweepResult:
+    """Run ``method`` on ``problem`` into ``out_dir`` (see the module doc).
+
+    ``backend``: where the tasks run (default: one local worker process per CPU).  Tasks already finished in
+    ``out_dir`` are skipped, except transient failures (timeout, worker-died); ``retry_failed`` re-runs the
+    permanent ones too.  ``progress``: a tqdm bar on stderr (default: when stderr is a terminal and not
+    ``quiet``); ``log(msg)``: progress messages (default: on stderr, above the bar; none when ``quiet``)."""
+    t_start = time.perf_counter()
+    if not isinstance(problem, Problem):
+        problem = load_problem(problem)
+    problem = method.settings(problem)
+    grid, inputs = open_inputs(problem, weather)
+    setup = setup_id(problem, inputs)
+    backend = backend or Backend()
+    base = task_base(problem, inputs, setup, backend.in_process)
+    run = Run(problem, Path(out_dir), grid, inputs, setup, backend, base, t_start)
+    show = (not quiet) and (sys.stderr.isatty() if progress is None else progress)
+    say = (lambda msg: None) if quiet and log is None else log
+    stage_run: StageRun | None = None
+    with FolderLock(run.out):
+        if backend.in_process:
+            remember_weather(grid)
+        with worker_weather(grid) as worker_setup:
+            streams = None
+            if method.engine:
+                streams = Streams(
+                    run.out, setup, records=method.records, payloads=method.payloads, payload_key=method.payload_key
+                )
+                executors = backend.executors(method.n_tasks(run), worker_setup)
+                try:
+                    stage = method.stage(run, executors.workers)
+                    stage_run = run_stage(
+                        stage, streams, executors.make, retry_failed=retry_failed, show_progress=show, log=say
+                    )
+                finally:
+                    if executors.opened is not None:
+                        executors.opened.close()
+            else:
+                where = method.compute(run, backend.executors(None, worker_setup).workers, worker_setup)
+            out = method.outputs(run, streams, stage_run)
+    if stage_run is None:
+        result = SweepResult(run.out, out.summary, out.records, out.ran, 0, False, out.paths, where)
+    else:
+        sr = stage_run
+        result = SweepResult(
+            run.out, out.summary, out.records, sr.ran, sr.skipped, sr.interrupted, out.paths, sr.backend
+        )
+    if stage_run is not None and stage_run.stopped is not None:
+        raise SweepStopped(method.stopped(result, stage_run.stopped), result)
+    if stage_run is not None and stage_run.signum is not None:
+        raise SweepInterrupted(result, stage_run.signum)
+    return result

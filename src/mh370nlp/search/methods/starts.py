@@ -1,0 +1,57 @@
+"""The starts of the multistart sweep: the starts of the selected boxes of ``[sweep.starts]`` and their stable ids."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from ...core.errors import Mh370Error, ProblemFileError
+from ...inputs.problem import PARAMS, Problem
+from ..worker.problem import sweep_problem, sweep_settings
+from ..worker.records import start_id
+
+
+@dataclass(frozen=True)
+class Start:
+    """One start of the sweep: its stable id, its box and the start values (internal names)."""
+
+    id: str
+    box: str
+    params: dict[str, float]
+
+
+def start_points(problem: Problem, boxes: Iterable[str] | None = None) -> list[Start]:
+    """The starts of the selected boxes (default ``sweep.boxes``), grouped by flight level.
+
+    A parameter without an axis in a box starts at its default (FL: the problem's ``cruise.fl``).  A start
+    outside the sweep bounds is a fault of the problem file."""
+    sw = sweep_settings(problem)
+    boxes = tuple(boxes) if boxes else sw.boxes
+    eff = sweep_problem(problem)
+    default = eff.default_start()
+    out: list[Start] = []
+    for box in boxes:
+        if box not in sw.starts:
+            raise Mh370Error(f"--box {box}: no start box {box!r} in [sweep.starts] (have: {', '.join(sw.starts)})")
+        axes = sw.starts[box]
+        names = [k for k in PARAMS if k in axes]
+        for combo in itertools.product(*(axes[k].values() for k in names)):
+            params = dict(default)
+            params.update({k: float(v) for k, v in zip(names, combo, strict=True)})
+            _check_in_bounds(problem, eff, box, names, params)
+            out.append(Start(start_id(box, params), box, params))
+    seen: set[str] = set()
+    unique = [s for s in out if not (s.id in seen or seen.add(s.id))]
+    return sorted(unique, key=lambda s: s.params["fl"])  # stable: box order within a flight level
+
+
+def _check_in_bounds(problem: Problem, eff: Problem, box: str, names: list[str], params: dict[str, float]) -> None:
+    for k in names:
+        b = eff.bounds[k]
+        if not b.lower - 1e-9 <= params[k] <= b.upper + 1e-9:
+            raise ProblemFileError(
+                problem.path,
+                f"sweep.starts.{box}.{problem.param_key(k)}",
+                f"{params[k]:g} outside the sweep bounds [{b.lower:g}, {b.upper:g}]",
+            )
