@@ -140,7 +140,7 @@ def main() -> None:
         "(re-fitting it changes nothing):\n\n" + block(a, out, dt)
     )
 
-    # --- sweep: the default pipeline, the multistart NLP, and the complete grid
+    # --- sweep: the default pipeline, the multistart NLP, and the exhaustive method
     sweep_dir = OUT / "sweep"
     a = ["sweep", "problems/pleter2016.toml", "-j", "2", "-o", str(sweep_dir.relative_to(ROOT))]
     out_sw, dt_sw = run(a, limit=80)
@@ -311,7 +311,7 @@ def main() -> None:
     rep.append("## The default sweep of `problems/pleter2016.toml` (the pipeline, fuel hard)\n")
     rep.append(
         f"{c.get('evaluated')} trajectories evaluated and {c.get('solves')} NLP solves; the consistent region "
-        f"of the refined box holds {reg['consistent']} grid points (ε ≤ {summ['threshold_km']:g} km), "
+        f"of the refined box holds {reg['consistent']} lattice points (ε ≤ {summ['threshold_km']:g} km), "
         f"{reg['fuel_confirmed']} of them fuel-confirmed, found by evaluating {reg['evaluated']} of its "
         f"{reg['grid_points']} points; wall time {dt_sw:.0f} s with 2 workers.\n"
     )
@@ -330,9 +330,9 @@ def main() -> None:
     )
     rep.append("![sweep](figures/sweep.png)\n")
     gc = gsum["counts"]
-    rep.append(f"## Complete grid of the refined box ({gc.get('starts')} points)\n")
+    rep.append(f"## The exhaustive method on the refined box ({gc.get('starts')} points)\n")
     rep.append(
-        f"{gc.get('consistent')} consistent grid points; best ε "
+        f"{gc.get('consistent')} consistent points; best ε "
         f"{min(s['epsilon_km'] for s in gsum['solutions']):.3f} km; wall time {dt_grid:.0f} s with 2 "
         "workers. Flight levels:\n"
     )

@@ -29,17 +29,21 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from enum import StrEnum
 from typing import Any
 
 from ...core.errors import Mh370Error
 from .status import Status
 
-# outcome kinds of a submitted task (what an executor reports)
-DONE = "done"  # the task function returned: value
-RAISED = "raised"  # the task function raised: value is the exception
-TIMED_OUT = "timed-out"  # ended by the executor after its timeout
-DIED = "died"  # its worker process died: value says how
-LOST = "lost"  # the executor lost it (a broken pool, a cancelled future): not the task's fault, run it again
+
+class Ending(StrEnum):
+    """How a submitted task ended, as its executor reports it (:class:`Outcome`)."""
+
+    DONE = "done"  # the task function returned: value
+    RAISED = "raised"  # the task function raised: value is the exception
+    TIMED_OUT = "timed-out"  # ended by the executor after its timeout
+    DIED = "died"  # its worker process died: value says how
+    LOST = "lost"  # the executor lost it (a broken pool, a cancelled future): not the task's fault, run it again
 
 
 class StopRun(Mh370Error):
@@ -57,7 +61,7 @@ class Terminated(KeyboardInterrupt):
 @dataclass
 class Outcome:
     handle: Any
-    kind: str
+    kind: Ending
     value: Any = None
 
 
@@ -180,20 +184,20 @@ class _Loop:
         a = self.inflight.pop(o.handle, None)
         if a is None:  # a task given up on (timed out) that finished after all
             return
-        if o.kind == LOST:
+        if o.kind == Ending.LOST:
             self.lost_in_a_row += 1
             if self.lost_in_a_row > max(3, 2 * self.ex.capacity):
                 raise StopRun(f"{self.ex.name}: the executor keeps losing tasks ({o.value})")
             self.pending.push(a, first=True)
             return
         self.lost_in_a_row = 0
-        if o.kind == DONE:
+        if o.kind == Ending.DONE:
             self.add(self.emit(a, Result(value=o.value)))
-        elif o.kind == RAISED:
+        elif o.kind == Ending.RAISED:
             if isinstance(o.value, StopRun):
                 raise o.value
             self.add(self.emit(a, Result(status=Status.ERROR, error=describe(o.value))))
-        elif o.kind == TIMED_OUT:
+        elif o.kind == Ending.TIMED_OUT:
             self.charge(a, Status.TIMEOUT, f"no result within {self.timeout_s:g} s")
         else:
             self.charge(a, Status.WORKER_DIED, f"its worker process died ({o.value})")

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...core.errors import Mh370Error
-from .driver import DIED, DONE, LOST, RAISED, TIMED_OUT, Outcome, StopRun
+from .driver import Ending, Outcome, StopRun
 
 DASK_CONNECT_TIMEOUT_S = 10.0  # connecting to the scheduler, and reconnecting after a lost connection
 DASK_TCP_TIMEOUT_S = 30.0  # an unresponsive connection is dead (kernel keep-alive)
@@ -53,9 +53,9 @@ class InProcess:
         self._next += 1
         h = self._next
         try:
-            self._done[h] = Outcome(h, DONE, fn(args))
+            self._done[h] = Outcome(h, Ending.DONE, fn(args))
         except Exception as exc:  # the task's fault; KeyboardInterrupt goes through
-            self._done[h] = Outcome(h, RAISED, exc)
+            self._done[h] = Outcome(h, Ending.RAISED, exc)
         return h
 
     def wait(self, handles: list, timeout_s: float | None) -> list[Outcome]:
@@ -143,16 +143,16 @@ class LocalPool:
         from pebble import ProcessExpired
 
         try:
-            return Outcome(f, DONE, f.result())
+            return Outcome(f, Ending.DONE, f.result())
         except ProcessExpired as exc:
-            return Outcome(f, DIED, f"exit code {exc.exitcode}")
+            return Outcome(f, Ending.DIED, f"exit code {exc.exitcode}")
         except TimeoutError as exc:
             # pebble's own timeout carries no remote traceback; a TimeoutError the task raised does
-            return Outcome(f, RAISED if hasattr(exc, "traceback") else TIMED_OUT, exc)
+            return Outcome(f, Ending.RAISED if hasattr(exc, "traceback") else Ending.TIMED_OUT, exc)
         except (BrokenProcessPool, cf.CancelledError) as exc:
-            return Outcome(f, LOST, exc)
+            return Outcome(f, Ending.LOST, exc)
         except Exception as exc:
-            return Outcome(f, RAISED, exc)
+            return Outcome(f, Ending.RAISED, exc)
 
     def wait(self, handles: list, timeout_s: float | None) -> list[Outcome]:
         done, _ = cf.wait(handles, timeout=timeout_s, return_when=cf.FIRST_COMPLETED)
@@ -263,12 +263,12 @@ class DaskCluster:
         from distributed import KilledWorker
 
         if f.status == "finished":
-            return Outcome(f, DONE, f.result())
+            return Outcome(f, Ending.DONE, f.result())
         if f.status != "error":  # cancelled or lost: the cluster's doing, unless it is gone
             self._check_alive()
-            return Outcome(f, LOST, f"Dask future {f.status}")
+            return Outcome(f, Ending.LOST, f"Dask future {f.status}")
         exc = f.exception()
-        return Outcome(f, DIED if isinstance(exc, KilledWorker) else RAISED, exc)
+        return Outcome(f, Ending.DIED if isinstance(exc, KilledWorker) else Ending.RAISED, exc)
 
     def wait(self, handles: list, timeout_s: float | None) -> list[Outcome]:
         deadline = None if timeout_s is None else time.monotonic() + timeout_s

@@ -28,6 +28,7 @@ from ...core.errors import Mh370Error
 from ...inputs.handshakes import load_handshakes
 from ...nlp.report import BELOW_GRID
 from ...results.io import atomic_write_text
+from ..engine.status import Status
 
 RING_GROWTH = 1.5  # the ring's offset grows by this factor until every end point is inside it
 RING_TRIES = 6
@@ -477,7 +478,7 @@ def format_report(
     lines = []
     if counts:
         lines.append(", ".join(f"{k} {v}" for k, v in counts.items() if not isinstance(v, dict)))
-    failed = {k: v for k, v in (status_counts or {}).items() if k != "ok" and v}
+    failed = {k: v for k, v in (status_counts or {}).items() if k != Status.OK and v}
     if failed:
         lines.append("failed runs: " + ", ".join(f"{k} {v}" for k, v in failed.items()))
     best = sorted((s for s in solutions if s.get("success", True)), key=lambda s: s["epsilon_km"])[:top]
