@@ -140,14 +140,14 @@ def main() -> None:
         "(re-fitting it changes nothing):\n\n" + block(a, out, dt)
     )
 
-    # --- sweep: the default pipeline, the multistart NLP, and the complete grid
+    # --- sweep: the default pipeline, the multistart NLP, and the exhaustive method
     sweep_dir = OUT / "sweep"
     a = ["sweep", "problems/pleter2016.toml", "-j", "2", "-o", str(sweep_dir.relative_to(ROOT))]
     out_sw, dt_sw = run(a, limit=80)
     cli.append(
         "## `mh370nlp sweep`\n\nThe default search is a pipeline (`-j N` processes, `--dask ADDRESS`): a coarse "
         "vectorised screen of the `[search]` box and of the `[sweep.screen]` boxes, basins, an NLP polish of each "
-        "basin, the optimum at every FL of the box (each from its neighbour's), the consistent region (every grid "
+        "basin, the optimum at every FL of the box (each from its neighbour's), the consistent region (every lattice "
         "point with ε ≤ threshold, found by flood fill around the valley), the covariance of each optimum and the "
         "probability along the 7th arc. It streams `runs.jsonl`/`results.jsonl`, resumes when re-run, and writes "
         "`summary.json`, `consistent.csv/.md`, `flight_levels.csv/.md`, `density.csv` and "
@@ -176,12 +176,12 @@ def main() -> None:
         "`--method nlp` runs the NLP from every start of `[sweep.starts]` (run a second time, it skips the "
         "finished starts and only reports):\n\n" + block(a_show, out_nlp, 0.0)
     )
-    grid_dir = OUT / "grid_refined"
+    grid_dir = OUT / "exhaustive_refined"
     a = [
         "sweep",
         "problems/pleter2016.toml",
         "--method",
-        "grid",
+        "exhaustive",
         "--fuel",
         "off",
         "-j",
@@ -191,8 +191,9 @@ def main() -> None:
     ]
     out_grid, dt_grid = run(a, limit=40)
     cli.append(
-        "`--method grid` evaluates the forward model on the whole `[search]` box (42 240 points for "
-        "pleter2016) and writes the same tables:\n\n" + block(a, out_grid, dt_grid)
+        "`--method exhaustive` evaluates the forward model on the whole `[search]` box (42 240 points for "
+        "pleter2016) and writes the same tables (`--method grid` is the same method under its former name):\n\n"
+        + block(a, out_grid, dt_grid)
     )
 
     # --- compare: every flight hypothesis of problems/modes on the joint fit
@@ -310,7 +311,7 @@ def main() -> None:
     rep.append("## The default sweep of `problems/pleter2016.toml` (the pipeline, fuel hard)\n")
     rep.append(
         f"{c.get('evaluated')} trajectories evaluated and {c.get('solves')} NLP solves; the consistent region "
-        f"of the refined box holds {reg['consistent']} grid points (ε ≤ {summ['threshold_km']:g} km), "
+        f"of the refined box holds {reg['consistent']} lattice points (ε ≤ {summ['threshold_km']:g} km), "
         f"{reg['fuel_confirmed']} of them fuel-confirmed, found by evaluating {reg['evaluated']} of its "
         f"{reg['grid_points']} points; wall time {dt_sw:.0f} s with 2 workers.\n"
     )
@@ -329,9 +330,9 @@ def main() -> None:
     )
     rep.append("![sweep](figures/sweep.png)\n")
     gc = gsum["counts"]
-    rep.append(f"## Complete grid of the refined box ({gc.get('starts')} points)\n")
+    rep.append(f"## The exhaustive method on the refined box ({gc.get('starts')} points)\n")
     rep.append(
-        f"{gc.get('consistent')} consistent grid points; best ε "
+        f"{gc.get('consistent')} consistent points; best ε "
         f"{min(s['epsilon_km'] for s in gsum['solutions']):.3f} km; wall time {dt_grid:.0f} s with 2 "
         "workers. Flight levels:\n"
     )

@@ -84,7 +84,7 @@ def write_sweep_folder(folder: Path, sols: list[dict], threshold_km: float = 25.
 
     from mh370nlp.results.documents import validate
     from mh370nlp.results.model import SweepSummary
-    from mh370nlp.search import tables
+    from mh370nlp.search.outputs import tables
 
     summary = {
         **SweepSummary.head(),

@@ -1,4 +1,4 @@
-"""The 7th-arc end-point polygon of a sweep (``search.tables.endpoint_spread``): the band of half-width
+"""The 7th-arc end-point polygon of a sweep (``search.outputs.tables.endpoint_spread``): the band of half-width
 ``offset_km`` about the 7th arc, checked against an independent construction of the same band with pyproj's
 geodesics (not the package's ``models.geodesy``) and shapely."""
 
@@ -11,7 +11,7 @@ from shapely.geometry import Point
 
 from mh370nlp.core.constants import BTO_BIAS_US, T7_S
 from mh370nlp.models import bto
-from mh370nlp.search import tables
+from mh370nlp.search.outputs import tables
 
 GEOD = Geod(ellps="WGS84")
 ARC7_BTO_US = 18400.0

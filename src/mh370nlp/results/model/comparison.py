@@ -47,7 +47,7 @@ class ModeSweep(Section):
     """The sweep of one mode."""
 
     method: Literal["nlp"] = Field(
-        description="nlp: the multistart NLP of mh370nlp.search.multistart from every start of [sweep.starts] "
+        description="nlp: the multistart NLP of mh370nlp.search.methods.multistart from every start of [sweep.starts] "
         "(sweep.boxes)"
     )
     folder: str = Field(description="the sweep's folder, relative to comparison.json")

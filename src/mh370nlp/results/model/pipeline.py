@@ -25,8 +25,18 @@ class RegionPoint(Section):
     lon7_deg: float = Field(None, description="the position at t7 (its 7th-arc crossing)")
     end_lat_deg: float = Field(None, description="the end point E")
     end_lon_deg: float = Field(None, description="the end point E")
+    fuel_error_extrapolated_s: float | None = Field(
+        None,
+        description="the fuel exhaustion time extrapolated linearly from the t7 state (fuel at t7 / burn rate at t7), "
+        "minus the hypothesis's (not the exact fuel_error_s of a solution)",
+    )
+    fuel_error_extrapolated_pct: float | None = Field(
+        None, description="fuel_error_extrapolated_s in % of the time from ACARS to t7"
+    )
     fuel_error_s: float | None = Field(
-        None, description="the grid's linear extrapolation of the fuel exhaustion time, minus the hypothesis's"
+        None,
+        description="an NLP optimum's exact fuel error (kind optimum); in documents before 1.3 also a lattice point's "
+        "extrapolated one",
     )
     fuel_error_pct: float | None = Field(None, description="fuel_error_s in % of the time from ACARS to t7")
     fuel_confirmed: bool
@@ -92,7 +102,10 @@ class Basin(Section):
     min_epsilon_km: float = None
     screen_points: Count = None
     left_grid: Count = Field(None, description="its screen points whose trajectory left the weather grid")
-    fuel_error_s: float | None = Field(None, description="the best point's extrapolated fuel error")
+    fuel_error_extrapolated_s: float | None = Field(
+        None, description="the best point's fuel error extrapolated linearly from its t7 state"
+    )
+    fuel_error_s: float | None = Field(None, description="fuel_error_extrapolated_s as documents before 1.3 name it")
     ranges: dict[str, Interval] = Field(None, description="[lowest, highest] of each parameter over its points")
     polish: BasinPolish = None
     note: str = None

@@ -7,6 +7,7 @@ them are declared (optional, so that a 1.0 document written before them still re
 
 from __future__ import annotations
 
+from enum import StrEnum
 from typing import Literal
 
 from pydantic import Field, model_validator
@@ -190,10 +191,38 @@ class TrajectoryPoint(Section):
     fuel_kg: float = None
 
 
+class Outcome(StrEnum):
+    """How a run of the NLP ended (:mod:`mh370nlp.nlp.outcome` reads it from IPOPT's return status)."""
+
+    SOLVED = "solved"  # IPOPT: Solve_Succeeded or Solved_To_Acceptable_Level
+    INFEASIBLE = "infeasible"  # IPOPT: Infeasible_Problem_Detected (the constraints cannot all be met)
+    RESTORATION_FAILED = "restoration-failed"  # IPOPT: Restoration_Failed (no feasible point found near here)
+    FAILED = "failed"  # IPOPT ended otherwise (iteration limit, a step too small, ...)
+    OUTSIDE_WEATHER = "outside-weather"  # the solved trajectory leaves the weather grid (the weather check)
+    EVALUATED = "evaluated"  # a forward evaluation: no optimisation
+
+    @property
+    def success(self) -> bool:
+        return self in (Outcome.SOLVED, Outcome.EVALUATED)
+
+    @property
+    def infeasible(self) -> bool:
+        """IPOPT found no feasible point: proven (``Infeasible_Problem_Detected``) or not found from here
+        (``Restoration_Failed``); with a hard fuel constraint, the FL cannot meet it."""
+        return self in (Outcome.INFEASIBLE, Outcome.RESTORATION_FAILED)
+
+
 class SolverInfo(Section):
     """What IPOPT reported, and the size of the transcription."""
 
-    status: str = Field(description="IPOPT's return status (evaluated: a forward evaluation)")
+    status: str = Field(description="IPOPT's return status (or evaluated / grid-evaluation for a forward evaluation)")
+    outcome: Outcome = Field(
+        None,
+        strict=False,  # read from JSON as its value
+        description="how the run ended (mh370nlp.nlp.outcome): IPOPT's status compared with its documented names, "
+        "or the weather check's finding",
+    )
+    failure: str = Field(None, description="why a check after IPOPT failed the run (one line); absent otherwise")
     success: bool
     iterations: int
     solve_time_s: float
@@ -251,7 +280,7 @@ class SolutionDocument(Document):
     TITLE = "mh370nlp solution"
     SCHEMA_FILE = "solution.schema.json"
 
-    schema_version: Literal["1.0"] = "1.0"
+    schema_version: Literal["1.0", "1.1"] = "1.1"  # 1.1: solver.outcome and solver.failure
     kind: Literal["mh370nlp.solution"] = "mh370nlp.solution"
     problem: ProblemRef
     weather: WeatherRef

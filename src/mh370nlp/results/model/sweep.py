@@ -2,8 +2,9 @@
 exhaustive method.
 
 Versions: 1.0; 1.1 adds ``inputs`` (required from 1.1 on), the outside-weather status and
-``counts.outside_weather``; 1.2 adds the method pipeline and its sections (:mod:`.pipeline`).  Every method
-writes 1.2; 1.0 and 1.1 documents still read.
+``counts.outside_weather``; 1.2 adds the method pipeline and its sections (:mod:`.pipeline`); 1.3 names the
+complete search ``exhaustive`` (``grid`` before) and a lattice point's or a basin's fuel error extrapolated from t7
+``fuel_error_extrapolated_s`` (``fuel_error_s`` before).  Every method writes 1.3; older documents still read.
 """
 
 from __future__ import annotations
@@ -142,12 +143,14 @@ class SweepSummary(Document):
     nlp) or the exhaustive method (method exhaustive; grid in the documents written before the name changed).
     solutions: full solution documents, exactly as mh370nlp solve writes them, sorted by epsilon_km: for nlp
     the best run of each cluster (the distinct optima: optima that agree within cluster_tol in every
-    parameter), for exhaustive every consistent grid point, for the pipeline its NLP optima (the polish of each
+    parameter), for exhaustive every consistent lattice point, for the pipeline its NLP optima (the polish of each
     basin and the FL profile). clusters[i] describes the optimum solutions[clusters[i].solution_index] and
-    counts the runs (grid points) that reached it. Units are in the names. Version 1.1 adds inputs (the path
+    counts the runs (lattice points) that reached it. Units are in the names. Version 1.1 adds inputs (the path
     and sha256 of every input file), the outside-weather status and counts.outside_weather; 1.2 adds the method
-    pipeline and its sections stages, basins, region (the consistent grid points), flight_levels (a row per FL
-    of each region box), arc7_density and outside_weather. 1.0 and 1.1 documents stay valid."""
+    pipeline and its sections stages, basins, region (the consistent lattice points), flight_levels (a row per FL
+    of each region box), arc7_density and outside_weather; 1.3 names the complete search exhaustive (grid
+    before) and a lattice point's fuel error extrapolated from its t7 state fuel_error_extrapolated_s
+    (fuel_error_s before). Older documents stay valid."""
 
     TITLE = "mh370nlp sweep summary"
     SCHEMA_FILE = "summary.schema.json"
@@ -155,14 +158,17 @@ class SweepSummary(Document):
         "json_schema_extra": {
             "allOf": [
                 {
-                    "if": {"properties": {"schema_version": {"enum": ["1.1", "1.2"]}}, "required": ["schema_version"]},
+                    "if": {
+                        "properties": {"schema_version": {"enum": ["1.1", "1.2", "1.3"]}},
+                        "required": ["schema_version"],
+                    },
                     "then": {"required": ["inputs"]},
                 }
             ]
         }
     }
 
-    schema_version: Literal["1.0", "1.1", "1.2"] = "1.2"
+    schema_version: Literal["1.0", "1.1", "1.2", "1.3"] = "1.3"
     kind: Literal["mh370nlp.sweep"] = "mh370nlp.sweep"
     created_utc: UtcTime = None
     software: dict[str, str] = Field(None, description="the package's name and version")
